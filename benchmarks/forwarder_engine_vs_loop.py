@@ -13,7 +13,7 @@ untimed) with the efforts the loop applied — the same motion, contacts and sol
 without any Python per substep. Both are reported per simulated second; their ratio is
 the loop's overhead factor. ``--lean`` runs both on the opt-in cheaper contact model
 (sphere treads, sleeping logs; the sleep state is restored with the rest of the state).
-The measurement is `atvs_study.bench.engine_vs_loop`, which ``atvs bench`` runs per mode.
+The measurement is `atvs_study.bench.engine.engine_vs_loop`, which ``atvs bench`` runs per mode.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 import sims
-from atvs_study.bench import TrialParts, engine_vs_loop
+from atvs_study.bench.engine import TrialParts, engine_vs_loop
 from atvs_study.command import Command
 from atvs_study.control.tip import make_kinematics
 from atvs_study.loop import StepRecord

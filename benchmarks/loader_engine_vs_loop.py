@@ -8,7 +8,8 @@ and hoist and works the rotator and claws. *raw*: ``space.step`` alone, the same
 of substeps, replayed from the bodies' state at every control period of the loop run
 (restored untimed) — the same motion and contacts without the loop's Python. Both are
 reported per simulated second; their ratio is the loop's overhead factor. The
-measurement is `atvs_study.bench.engine_vs_loop`, which ``atvs bench`` runs per mode.
+measurement is `atvs_study.bench.engine.engine_vs_loop`, which ``atvs bench`` runs per
+mode.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import argparse
 import numpy as np
 
 import sims
-from atvs_study.bench import TrialParts, engine_vs_loop
+from atvs_study.bench.engine import TrialParts, engine_vs_loop
 from atvs_study.command import Command
 from atvs_study.loop import LoopConfig
 from atvs_study.operators.base import NullOperator, OperatorInput

@@ -82,11 +82,12 @@ class _Timed:
 def _trial(name: str, mode: str, seed: int):
     """(system, pilot, params, goal) for one pilot condition, the system reset."""
     import sims
-    from atvs_study.bench import BenchConfig, _condition, _pilot
+    from atvs_study.bench.config import BenchConfig
+    from atvs_study.bench.trial import condition, load_pilot
 
     system = sims.make(name)
-    pilot = _pilot(system, BenchConfig())
-    _, params = _condition(pilot, mode)
+    pilot = load_pilot(system, BenchConfig())
+    _, params = condition(pilot, mode)
     system.reset(scenario=pilot.scenario, seed=seed)
     return system, pilot, params, pilot.protocol.task.goal
 

@@ -1,0 +1,39 @@
+"""`atvs bench`: how fast the platform runs on this machine, measured side by side in one run.
+
+Sections (each a key of the JSON; the table prints them in this order)::
+
+    machine        CPU count, Python and library versions, date, load average
+    loop           per system and shared-control mode, from the same seeded trial:
+                     raw engine  space.step (pymunk) / mj_step(nstep) (MuJoCo) replayed from
+                                 the states the closed loop was in at every control period
+                                 (restored untimed), so contacts and solver load match
+                     closed loop Loop with PIDs, motors, IK, the mode, a simulated
+                                 operator and the recorder, per simulated second: real-time
+                                 factor, ratio to the raw engine, cost by loop phase
+    recording      the same trial with the recorder on and off, the parquet conversion at
+                   the end, and the rerun export (`replay.build_recording`) of the trial
+    dry_run        `dryrun.dry_run` on a small copy of each pilot protocol with 1 and 2
+                   jobs: trials/min, simulated s per wall s, speed-up; an estimate of the
+                   whole pilot study from that throughput
+    interactive    the participant path (`runner.run_session`, `PygameDisplay` under
+                   SDL_VIDEODRIVER=dummy, `RealTimeClock`): frame-time percentiles,
+                   real-time drift, late steps, input-to-actuator latency (a step on a
+                   stick axis at a known control step), guidance handed over every period
+    budget         each goal of the performance budget: met / missed with the value
+
+Timings are best of ``repeat`` where a run is cheap; machines are shared, so compare
+numbers from one run, not across runs. Nothing here asserts speed: the tests check the
+measurement logic on tiny configurations.
+
+One module per section, plus the shared ones: `config` (what to run, progress lines),
+`measure` (percentiles, drift, reaction step), `engine` (raw engine vs closed loop),
+`trial` (a pilot trial, the loop section), `recording`, `protocols` (reduced protocol
+copies), `dryrun`, `interactive`, `machine`, `budget`, `table` (text and JSON), `run`
+(`run_bench` and the ``atvs bench`` command).
+"""
+
+from atvs_study.bench.config import BenchConfig
+from atvs_study.bench.run import cli_bench, run_bench
+from atvs_study.bench.table import format_table, write_json
+
+__all__ = ["BenchConfig", "cli_bench", "format_table", "run_bench", "write_json"]

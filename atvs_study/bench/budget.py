@@ -1,0 +1,115 @@
+"""The performance budget: each goal against the measured results, met or missed."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True, kw_only=True)
+class Goal:
+    goal: str
+    measured: float | None
+    target: float
+    better: str  # "higher" | "lower" | "true"
+    unit: str = ""
+    note: str = ""
+
+    @property
+    def met(self) -> bool | None:
+        if self.measured is None or not math.isfinite(self.measured):
+            return None
+        if self.better == "higher":
+            return self.measured >= self.target
+        if self.better == "true":
+            return bool(self.measured)
+        return self.measured <= self.target if "≤" in self.goal else self.measured < self.target
+
+
+def budget(results: Mapping[str, Any]) -> list[Goal]:
+    """The goals of the performance budget against the measured values."""
+    goals: list[Goal] = []
+    loops = results.get("loop", {})
+    for name, rt, ratio in (("forwarder830-v1", 50.0, 1.5), ("loader2d-v1", 200.0, 2.0)):
+        if name not in loops:
+            continue
+        modes = loops[name]["modes"]
+        slow = min(modes, key=lambda m: modes[m]["loop_realtime_factor"])
+        worst = max(modes, key=lambda m: modes[m]["loop_over_raw"])
+        short = name.split("-")[0].rstrip("0123456789") or name
+        goals.append(
+            Goal(
+                goal=f"{short} closed loop ≥ {rt:g}× real time (slowest mode)",
+                measured=modes[slow]["loop_realtime_factor"],
+                target=rt,
+                better="higher",
+                unit="×",
+                note=slow,
+            )
+        )
+        goals.append(
+            Goal(
+                goal=f"{short} closed loop ≤ {ratio:g}× raw engine (worst mode)",
+                measured=modes[worst]["loop_over_raw"],
+                target=ratio,
+                better="lower",
+                unit="×",
+                note=worst,
+            )
+        )
+    dry = results.get("dry_run")
+    if dry:
+        goals.append(
+            Goal(
+                goal=f"pilot dry run ({dry['pilot']['trials']} trials) ≤ 5 min on "
+                f"{dry['pilot']['jobs']} jobs (estimate)",
+                measured=dry["pilot"]["estimate_s"] / 60.0,
+                target=5.0,
+                better="lower",
+                unit=" min",
+                note="upper bound: all trials to limit",
+            )
+        )
+        goals.append(
+            Goal(
+                goal=f"dry run speed-up with {dry['pilot']['jobs']} jobs ≥ 1.8×",
+                measured=dry["speedup"],
+                target=1.8,
+                better="higher",
+                unit="×",
+            )
+        )
+    inter = results.get("interactive", {})
+    if inter:
+        p99 = max(v["frame_ms"]["p99"] for v in inter.values())
+        drift = max(abs(v["drift_ms_per_min"]) for v in inter.values())
+        fresh = all(v["guidance_updated_every_period"] for v in inter.values())
+        goals.append(
+            Goal(
+                goal="interactive p99 frame time ≤ 16.7 ms (worst system)",
+                measured=p99,
+                target=16.7,
+                better="lower",
+                unit=" ms",
+            )
+        )
+        goals.append(
+            Goal(
+                goal="interactive drift < 1 ms per minute (worst system)",
+                measured=drift,
+                target=1.0,
+                better="lower",
+                unit=" ms/min",
+            )
+        )
+        goals.append(
+            Goal(
+                goal="guidance force updated every control period",
+                measured=float(fresh),
+                target=1.0,
+                better="true",
+            )
+        )
+    return goals

@@ -1,0 +1,65 @@
+"""Small measurement helpers: percentiles, real-time drift and lag, the first reacting
+control step. Pure functions on arrays, tested on synthetic data."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def percentiles(values: Sequence[float], qs: Sequence[float] = (50, 95, 99)) -> dict[str, float]:
+    """``{"p50": …, "p95": …, "p99": …}`` of ``values`` (linear interpolation); NaN if empty."""
+    a = np.asarray(values, dtype=float)
+    if a.size == 0:
+        return {f"p{q:g}": math.nan for q in qs}
+    return {f"p{q:g}": float(np.percentile(a, q)) for q in qs}
+
+
+def drift_per_minute(sim_t: Sequence[float], wall_t: Sequence[float]) -> float:
+    """How fast the wall clock runs away from simulated time, in seconds per simulated minute.
+
+    The least-squares slope of ``wall − sim`` against ``sim`` (times 60): a clock whose
+    error accumulates step by step shows up here; a constant offset (a late first step,
+    the sleep overshoot) does not. Positive when the loop falls behind. NaN with fewer
+    than two distinct times.
+    """
+    s, w = np.asarray(sim_t, dtype=float), np.asarray(wall_t, dtype=float)
+    if s.size < 2 or s[-1] <= s[0]:
+        return math.nan
+    lag = (w - w[0]) - (s - s[0])
+    ds = s - s.mean()
+    return float(60.0 * np.dot(ds, lag - lag.mean()) / np.dot(ds, ds))
+
+
+def end_lag(sim_t: Sequence[float], wall_t: Sequence[float], sim0: float, wall0: float) -> float:
+    """Wall − simulated time elapsed at the last step, from the clock's anchor (seconds)."""
+    if len(sim_t) == 0:
+        return math.nan
+    return float((wall_t[-1] - wall0) - (sim_t[-1] - sim0))
+
+
+def first_reaction(u: np.ndarray, inject: int, quiet_from: int, factor: float = 10.0) -> int | None:
+    """The first control step ≥ ``inject`` whose actuator signal reacts to the input step.
+
+    ``u`` is (steps, joints). Between ``quiet_from`` and ``inject`` the input is held
+    still; the largest step-to-step change of ``u`` there (after the first half, when the
+    PIDs have settled) is the noise floor. A reaction is a change more than ``factor``
+    times that floor (and above 1e-9). None when nothing reacts.
+    """
+    u = np.asarray(u, dtype=float)
+    if u.ndim == 1:
+        u = u[:, None]
+    if not 0 < quiet_from < inject < len(u):
+        raise ValueError(f"need 0 < quiet_from ({quiet_from}) < inject ({inject}) < {len(u)}")
+    du = np.abs(np.diff(u, axis=0)).max(axis=1)  # du[i] = change from step i to i + 1
+    settled = (quiet_from + inject) // 2
+    floor = float(du[settled : inject - 1].max()) if inject - 1 > settled else 0.0
+    threshold = max(1e-9, factor * floor)
+    hits = np.flatnonzero(du[inject - 1 :] > threshold)
+    return int(inject + hits[0]) if hits.size else None
+
+
+def positive(x: float) -> float:
+    return float(x) if math.isfinite(x) and x > 0 else math.nan

@@ -1,0 +1,68 @@
+"""The whole run (`run_bench`, every section in order) and the ``atvs bench`` command;
+the only module that imports all the sections."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import tempfile
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from atvs_study.bench.budget import budget
+from atvs_study.bench.config import BenchConfig, Progress
+from atvs_study.bench.dryrun import bench_dry_run
+from atvs_study.bench.interactive import bench_interactive
+from atvs_study.bench.machine import machine_info
+from atvs_study.bench.recording import bench_recording
+from atvs_study.bench.table import format_table, write_json
+from atvs_study.bench.trial import bench_loops
+
+
+def run_bench(
+    cfg: BenchConfig | None = None, *, progress: bool = True, workdir: Path | None = None
+) -> dict[str, Any]:
+    """Every section for ``cfg``; returns the JSON-ready results (see `atvs_study.bench`)."""
+    import sims
+    from atvs_study.modes import mode_names
+
+    cfg = cfg or BenchConfig()
+    n_modes = len(cfg.modes or mode_names())
+    n_sys = len(cfg.systems)
+    bar = Progress(n_sys * (n_modes + 2 + len(cfg.dry_jobs)) + 1, enabled=progress)
+    results: dict[str, Any] = {"machine": machine_info(), "config": _config_dict(cfg)}
+    with contextlib.ExitStack() as stack:
+        if workdir is None:
+            workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="atvs-bench-")))
+        bar.step("building the systems")
+        systems = {name: sims.make(name) for name in cfg.systems}
+        results["loop"] = {n: bench_loops(s, cfg, workdir, bar) for n, s in systems.items()}
+        results["recording"] = {
+            n: bench_recording(s, cfg, workdir, bar) for n, s in systems.items()
+        }
+        results["dry_run"] = bench_dry_run(cfg, workdir, bar)
+        results["interactive"] = {n: bench_interactive(n, cfg, workdir, bar) for n in systems}
+    results["machine"]["load_average_end"] = (
+        list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    )
+    results["budget"] = [{**asdict(g), "met": g.met} for g in budget(results)]
+    return results
+
+
+def _config_dict(cfg: BenchConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    d["protocols_dir"] = str(cfg.protocols_dir)
+    return d
+
+
+def cli_bench(args: argparse.Namespace) -> int:
+    """``atvs bench [--json FILE] [--quick]``."""
+    cfg = BenchConfig.quick() if getattr(args, "quick", False) else BenchConfig()
+    results = run_bench(cfg)
+    print(format_table(results))
+    if args.json:
+        write_json(results, args.json)
+        print(f"\nresults written to {args.json}")
+    return 0

@@ -1,0 +1,127 @@
+"""The output of a run: the human-readable table and the JSON file (non-finite numbers
+as null)."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from atvs_study.loop import PHASES
+
+
+def _f(x: Any, spec: str = ".1f") -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, float) and not math.isfinite(x):
+        return "n/a"
+    return format(x, spec)
+
+
+def format_table(r: Mapping[str, Any]) -> str:
+    """The human-readable summary of a `run_bench` result."""
+    m = r["machine"]
+    v = m["versions"]
+    out = [
+        f"atvs bench — {m['date']} · {m['cpu']} · {m['cpu_count']} CPUs · Python {m['python']} · "
+        f"numpy {v['numpy']} · mujoco {v['mujoco']} · pymunk {v['pymunk']} · "
+        f"load {_f(m['load_average'][0], '.2f') if m['load_average'] else '—'}",
+        "",
+        "Raw engine vs closed loop (ms of wall time per simulated second; × = real-time factor)",
+        f"{'system':<16} {'mode':<11} {'raw':>8} {'loop':>8} {'loop ×':>8} {'loop/raw':>9}"
+        "   phases (ms per sim s)",
+    ]
+    for name, sys_r in r["loop"].items():
+        rows = [*sys_r["modes"].items(), ("all modes", sys_r["all_modes"])]
+        for mode, x in rows:
+            ph = x["phases_ms_per_sim_s"]
+            out.append(
+                f"{name:<16} {mode:<11} {_f(x['raw_ms_per_sim_s']):>8} "
+                f"{_f(x['loop_ms_per_sim_s']):>8} {_f(x['loop_realtime_factor']):>8} "
+                f"{_f(x['loop_over_raw'], '.2f'):>9}   "
+                + " ".join(f"{k[:4]} {_f(ph[k])}" for k in PHASES)
+            )
+        frac = sys_r["all_modes"]["phases_fraction"]
+        out.append(f"{'':<16} phase split: " + ", ".join(f"{k} {frac[k]:.0%}" for k in PHASES))
+    out += [
+        "",
+        "Recording (same trial, recorder on vs off) and rerun export",
+        f"{'system':<16} {'trial s':>7} {'off ms/s':>9} {'on ms/s':>8} {'parquet s':>9} "
+        f"{'overhead':>9} {'rerun s':>8} {'per 60 s':>9}",
+    ]
+    for name, x in r["recording"].items():
+        out.append(
+            f"{name:<16} {_f(x['seconds'], 'g'):>7} {_f(x['loop_off_ms_per_sim_s']):>9} "
+            f"{_f(x['loop_on_ms_per_sim_s']):>8} {_f(x['parquet_close_s'], '.3f'):>9} "
+            f"{_f(100 * x['overhead_fraction'], '.1f') + ' %':>9} "
+            f"{_f(x['rerun_export_s'], '.3f'):>8} {_f(x['rerun_export_s_per_60s'], '.3f'):>9}"
+        )
+    d = r["dry_run"]
+    out += [
+        "",
+        f"Dry run ({d['participants']} simulated participants × pilot conditions × "
+        f"{d['measured_trials']} trial, time limit {d['time_limit']:g} s)",
+        f"{'system':<16} {'jobs':>4} {'trials':>6} {'wall s':>7} {'trials/min':>10} "
+        f"{'sim s/s':>8} {'speed-up':>8}",
+    ]
+    for name, x in d["systems"].items():
+        for jobs, y in x["jobs"].items():
+            out.append(
+                f"{name:<16} {jobs:>4} {y['trials']:>6} {_f(y['seconds']):>7} "
+                f"{_f(y['trials_per_min']):>10} {_f(y['sim_s_per_wall_s'], '.2f'):>8} "
+                f"{_f(y['speedup'], '.2f'):>8}"
+            )
+    p = d["pilot"]
+    out.append(
+        f"pilot estimate: {p['trials']} trials, ≤ {p['sim_s_upper'] / 3600:.1f} simulated h → "
+        f"{p['estimate_s'] / 60:.1f} min with {p['jobs']} jobs; overall speed-up "
+        f"{d['speedup']:.2f}×"
+    )
+    out += [
+        "",
+        "Interactive loop (runner + PygameDisplay, SDL dummy video, real-time clock)",
+        f"{'system':<16} {'s':>4} {'frames':>6} {'p50 ms':>7} {'p95 ms':>7} {'p99 ms':>7} "
+        f"{'drift ms/min':>12} {'late':>5} {'latency':>8} {'guidance':>9}  view",
+    ]
+    for name, x in r["interactive"].items():
+        fm = x["frame_ms"]
+        out.append(
+            f"{name:<16} {_f(x['seconds'], '.0f'):>4} {x['frames']:>6} {_f(fm['p50'], '.2f'):>7} "
+            f"{_f(fm['p95'], '.2f'):>7} {_f(fm['p99'], '.2f'):>7} "
+            f"{_f(x['drift_ms_per_min'], '.3f'):>12} {x['late_steps']:>5} "
+            f"{_f(x['latency_periods'], 'd'):>8} "
+            f"{'every' if x['guidance_updated_every_period'] else 'STALE':>9}  {x['view'][:40]}"
+        )
+    out += ["", "Budget"]
+    for g in r["budget"]:
+        met = {True: "met   ", False: "MISSED", None: "n/a   "}[g["met"]]
+        value = (
+            ("yes" if g["measured"] else "no")
+            if g["better"] == "true"
+            else (f"{_f(g['measured'], '.2f')}{g['unit']}")
+        )
+        note = f" ({g['note']})" if g["note"] else ""
+        out.append(f"  {met}  {g['goal']}: {value}{note}")
+    return "\n".join(out)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return _jsonable(x.item())
+    return x
+
+
+def write_json(results: Mapping[str, Any], path: str | Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(results), indent=1, allow_nan=False) + "\n")
