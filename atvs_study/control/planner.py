@@ -151,7 +151,17 @@ class Planner:
     def plan_via(
         self, start: np.ndarray, via: np.ndarray, goal: np.ndarray, body: Carried = Carried()
     ) -> Plan:
-        """A path that passes through ``via`` (an operator's way point, §6.2.3)."""
+        """A path that passes through ``via`` (an operator's way point, §6.2.3).
+
+        A way point inside a grown obstacle (pushed aside while lowering between the
+        stakes) is taken at the top of its portal: planned as given, the path would climb
+        out, come back down to it and climb out again, a zigzag folded onto itself that
+        no path tracker can follow in order.
+        """
+        lo, hi, _ = self._grown(body)
+        top, _ = self._portal(self.clip(via), lo, hi)
+        if top is not None:
+            via = top
         first = self.plan(start, via, body)
         second = self.plan(via, goal, body)
         pts = np.vstack([first.points, second.points[1:]])

@@ -38,6 +38,7 @@ from atvs_study.control.trajectory import closest_point, point_at, segment_index
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
 from atvs_study.tasks.grapple import axis_error, grapple_frame, rotate, within_limits
+from atvs_study.tasks.placement import place_xy
 from sims.base import JointRole, Observation, Scene, SystemSpec
 
 LEGS = ("to_pick", "to_place")
@@ -301,7 +302,7 @@ class WorkCycle:
             held = obs.held[0] if obs.held else max(self._pick_log, 0)
             r = self._radius(held)
             half = 0.5 * self._length(held)
-            target = self._place_point(obs, r) + up
+            target = self._place_point(obs, held) + up
             body = Carried(below=hang + r + cfg.grapple_below, radius=max(half, cfg.grapple_radius))
         plan = self.planner.plan(obs.tip, target, body)
         self._versions += 1
@@ -396,10 +397,14 @@ class WorkCycle:
         n = self.scene.log_length
         return float(n[i]) if i < len(n) else 2.0 * self.config.grapple_radius
 
-    def _place_point(self, obs: Observation, r: float) -> np.ndarray:
-        """Above the middle of the target region, clear of the logs already there."""
+    def _place_point(self, obs: Observation, log: int) -> np.ndarray:
+        """Above the target region's placing spot for ``log`` (`placement.place_xy`: the
+        middle, or moved along the region so the log's ends clear the front gate), clear of
+        the logs already there."""
         c = np.asarray(self.target.center, dtype=float)
         h = np.asarray(self.target.half_size, dtype=float)
+        r = self._radius(log)
+        x, y = place_xy(self.target, self.scene.obstacles, 0.5 * self._length(log), r)
         surface = c[2] - h[2]
         for i, p in enumerate(obs.log_pos):
             if i in obs.held:
@@ -407,7 +412,7 @@ class WorkCycle:
             inside = np.all(np.abs(p[:2] - c[:2]) <= h[:2])
             if inside and p[2] - self._radius(i) < c[2] + h[2]:
                 surface = max(surface, float(p[2]) + self._radius(i))
-        return np.array([c[0], c[1], surface + self.config.drop + r])
+        return np.array([x, y, surface + self.config.drop + r])
 
     def _desired_axis(self, obs: Observation) -> np.ndarray | None:
         if self._state in ("to_pick", "grab"):

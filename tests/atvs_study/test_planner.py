@@ -113,6 +113,26 @@ def test_plan_via_passes_through_the_way_point():
     assert any(np.allclose(p, via) for p in plan.points)
 
 
+def test_way_point_inside_a_grown_obstacle_does_not_fold_the_path():
+    # From a forwarder dry run: lowering a 4 m log into the bunk, the supervising operator
+    # braked sideways; the way point 6 cm beside the tip lies inside the grown stakes.
+    # Planned as given, the path climbed out, came back down to it and climbed again,
+    # and the tracker hovered on the fold for the rest of the trial.
+    scene = make_system("forwarder830-v1").scene()
+    planner = Planner(scene)
+    body = Carried(below=1.3 + 0.16 + 0.35, radius=2.0)
+    tip, via = np.array([-2.97, 0.05, 5.02]), np.array([-3.03, 0.05, 5.02])
+    goal = np.array([-3.2, 0.0, 3.2])
+    plan = planner.plan_via(tip, via, goal, body)
+    z = plan.points[:, 2]
+    rises = np.flatnonzero(np.diff(z) > 1e-9)
+    falls = np.flatnonzero(np.diff(z) < -1e-9)
+    # one climb out of the bunk, then one descent to the goal: never down and up again
+    assert rises.size and falls.size and rises.max() < falls.min()
+    np.testing.assert_allclose(plan.points[-1], goal)
+    np.testing.assert_allclose(plan.points[0], tip)
+
+
 def test_end_inside_a_grown_obstacle_gets_a_vertical_portal():
     scene = make_system("loader2d-v1").scene()
     planner = Planner(scene, PlannerConfig(clearance=0.15))
