@@ -1,7 +1,7 @@
 """A population of simulated participants with a skill dimension (novice ↔ expert).
 
 Each participant has a skill ``s`` in [0, 1] drawn from a Beta distribution, and
-parameters (see `atvs_study.operators.simulated`) interpolated between a novice (s = 0)
+parameters (see `atvs_study.operators.motor`) interpolated between a novice (s = 0)
 and an expert (s = 1) profile, each multiplied by an individual log-normal factor so that
 two people of equal skill still differ.
 
@@ -39,12 +39,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from atvs_study.goal import TaskGoal
-from atvs_study.operators.simulated import (
-    OperatorParams,
-    SimulatedOperator,
-    TipStickLayout,
-    make_simulated_operator,
-)
+from atvs_study.operators.motor import OperatorParams
+from atvs_study.operators.simulated import SimulatedOperator, make_simulated_operator
+from atvs_study.operators.sticks import TipStickLayout
 from sims.base import Scene, System
 
 # parameter: (novice, expert). Parameters not listed keep the OperatorParams default.

@@ -7,6 +7,8 @@ import pytest
 
 from atvs_study.goal import TaskGoal
 from atvs_study.operators.base import AXES, BUTTONS, OperatorInput
+from atvs_study.operators.motor import OperatorParams, reaction_time, submovement
+from atvs_study.operators.plan import GoToPoint, alignment_error
 from atvs_study.operators.population import (
     SKILL_PROFILE,
     draw_population,
@@ -14,17 +16,8 @@ from atvs_study.operators.population import (
 )
 from atvs_study.operators.replay_operator import ReplayExhausted, ReplayOperator
 from atvs_study.operators.scripted import ScriptedOperator, Segment
-from atvs_study.operators.simulated import (
-    GoToPoint,
-    OperatorParams,
-    Role,
-    SimulatedOperator,
-    TipStickLayout,
-    alignment_error,
-    make_simulated_operator,
-    reaction_time,
-    submovement,
-)
+from atvs_study.operators.simulated import Role, SimulatedOperator, make_simulated_operator
+from atvs_study.operators.sticks import TipStickLayout
 from sims.base import Observation
 
 DT = 0.01

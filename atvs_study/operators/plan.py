@@ -1,0 +1,550 @@
+"""The simulated operator's task model: what it perceives (`Percept`), what it wants
+(`Decision`), and its plan of the pick-and-place cycle in tip space (`PickAndPlace`), with
+the geometry that plan needs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Protocol
+
+import numpy as np
+
+from atvs_study.goal import TaskGoal
+from atvs_study.operators.motor import OperatorParams
+from atvs_study.operators.sticks import TipStickLayout
+from atvs_study.tasks.placement import place_xy
+from sims.base import Observation, Scene
+
+
+@dataclass(frozen=True, slots=True)
+class Percept:
+    """What the operator has perceived: a delayed view and speeds estimated from it."""
+
+    view: Observation
+    tip_vel: np.ndarray
+    grapple_vel: np.ndarray
+    claw_rate: float
+    dt: float
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """What the operator wants now: tip velocity (m/s), rotator rate, buttons to hold."""
+
+    v_tip: np.ndarray
+    rotate: float = 0.0
+    buttons: frozenset[str] = frozenset()
+    phase: str = ""
+    moving: bool = False  # the phase expects the crane to move (used for stall detection)
+
+    @staticmethod
+    def idle(phase: str = "") -> Decision:
+        return Decision(v_tip=np.zeros(3), phase=phase)
+
+
+class TaskModel(Protocol):
+    """The operator's idea of what to do next, given what it has perceived."""
+
+    def decide(self, p: Percept) -> Decision: ...
+
+
+def drive_toward(
+    error: np.ndarray, params: OperatorParams, layout: TipStickLayout, *, min_speed: float = 0.0
+) -> np.ndarray:
+    """Tip velocity for a position ``error``: proportional, capped at the preferred speed.
+
+    The smaller of the horizontal and vertical parts is scaled by ``coordination`` so a
+    less coordinated operator moves one direction at a time (curved, longer paths).
+    ``min_speed`` keeps a downward move going near its end (pressing a load down onto a
+    support): the vertical part, when it points down, is at least that fast; small
+    horizontal corrections stay proportional (inflating them makes the grapple hunt).
+    """
+    g = params.gain
+    vx, vy, vz = g * float(error[0]), g * float(error[1]), g * float(error[2])
+    h, z = math.hypot(vx, vy), abs(vz)
+    if h > 0 and z > 0:
+        if h >= z:
+            vz *= params.coordination
+        else:
+            vx *= params.coordination
+            vy *= params.coordination
+    cap = params.speed * layout.tip_speed
+    n = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if n > cap:
+        k = cap / n
+        vx, vy, vz = vx * k, vy * k, vz * k
+    if min_speed > 0 and vz < 0 and -vz < min_speed:
+        vz = -min_speed
+    return np.array([vx, vy, vz])
+
+
+class GoToPoint:
+    """Drive the tip to ``target(t)`` (a moving or stepping point): for tests and warm-ups."""
+
+    def __init__(
+        self,
+        target: Callable[[float], np.ndarray],
+        params: OperatorParams,
+        layout: TipStickLayout,
+    ) -> None:
+        self.target = target
+        self.params = params
+        self.layout = layout
+
+    def decide(self, p: Percept) -> Decision:
+        error = np.asarray(self.target(p.view.t), dtype=float) - p.view.tip
+        return Decision(v_tip=drive_toward(error, self.params, self.layout), phase="track")
+
+
+def quat_x(q: np.ndarray) -> tuple[float, float, float]:
+    """The body x axis of unit quaternion ``q`` = (w, x, y, z), in the world frame."""
+    w, x, y, z = q.tolist()
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y))
+
+
+def _line_angle(
+    g: tuple[float, float, float], lg: tuple[float, float, float], a: tuple[float, float, float]
+) -> float:
+    """Signed angle about unit ``a`` from line ``g`` to line ``lg`` (both projected onto the
+    plane normal to ``a``), modulo a half turn: in (−π/2, π/2]."""
+    ax, ay, az = a
+    d = g[0] * ax + g[1] * ay + g[2] * az
+    gx, gy, gz = g[0] - ax * d, g[1] - ay * d, g[2] - az * d
+    d = lg[0] * ax + lg[1] * ay + lg[2] * az
+    lx, ly, lz = lg[0] - ax * d, lg[1] - ay * d, lg[2] - az * d
+    if gx * gx + gy * gy + gz * gz < 1e-18 or lx * lx + ly * ly + lz * lz < 1e-18:
+        return 0.0
+    cross = (gy * lz - gz * ly) * ax + (gz * lx - gx * lz) * ay + (gx * ly - gy * lx) * az
+    angle = math.atan2(cross, gx * lx + gy * ly + gz * lz)
+    if angle > math.pi / 2:
+        angle -= math.pi
+    elif angle <= -math.pi / 2:
+        angle += math.pi
+    return angle
+
+
+def alignment_error(grapple_quat: np.ndarray, log_quat: np.ndarray, axis: np.ndarray) -> float:
+    """Signed angle (rad) about ``axis`` from the grapple's x axis to the log's long axis.
+
+    Logs and grapple jaws are symmetric under a half turn, so the result is in
+    (−π/2, π/2]. Both long axes are taken as their bodies' x axes (both simulators: a
+    log is a capsule/box along its x; the forwarder's claws hinge about the grapple's x
+    and so hold a log along it; the loader's head holds it along its x).
+    """
+    a = np.asarray(axis, dtype=float)
+    n = float(np.linalg.norm(a))
+    unit = (float(a[0]) / n, float(a[1]) / n, float(a[2]) / n)
+    g = quat_x(np.asarray(grapple_quat, dtype=float))
+    lg = quat_x(np.asarray(log_quat, dtype=float))
+    return _line_angle(g, lg, unit)
+
+
+_SEGMENT_SAMPLES = np.linspace(0.0, 1.0, 16)[:, None, None]
+
+
+def _segment_blocked(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    centers: np.ndarray,
+    halves: np.ndarray,
+    horizontal: float,
+    vertical: float,
+) -> bool:
+    """Whether the straight way from ``p0`` to ``p1`` passes within the margins of a box
+    (``centers``/``halves``: (n, 3) arrays of the boxes).
+
+    The horizontal margin covers the open claws' reach, the vertical one the load below.
+    A box whose margins already hold ``p1`` is where the move ends (a support under the
+    target, e.g. the forwarder's frame under its bunk): going there is not blocked by it.
+    """
+    if not len(centers):
+        return False
+    pad = halves + np.array([horizontal, horizontal, vertical])
+    away = np.abs(p1 - centers) > pad
+    ends_in = ~(away[:, 0] | away[:, 1] | away[:, 2])
+    points = p0 + _SEGMENT_SAMPLES * (p1 - p0)  # (16, 1, 3)
+    inside = np.abs(points - centers) <= pad  # (16, n, 3)
+    hit = inside[..., 0] & inside[..., 1] & inside[..., 2]
+    return bool(np.any(hit[:, ~ends_in]))
+
+
+def norm3(v: np.ndarray) -> float:
+    x, y, z = v.tolist()
+    return math.sqrt(x * x + y * y + z * z)
+
+
+_NONE: frozenset[str] = frozenset()
+_OPEN = frozenset({"grip_open"})
+_CLOSE = frozenset({"grip_close"})
+
+
+class Phase(StrEnum):
+    APPROACH = "approach"  # above the chosen log
+    DESCEND = "descend"  # down onto it
+    GRIP = "grip"  # close the claws
+    LIFT = "lift"  # up to carrying height
+    TRANSPORT = "transport"  # over the target region
+    LOWER = "lower"  # down onto the support or the pile
+    RELEASE = "release"  # open the claws
+    RETREAT = "retreat"  # back up
+    DONE = "done"
+
+
+@dataclass(frozen=True, kw_only=True)
+class PickAndPlaceConfig:
+    """Geometry of the operator's plan (m, rad, s): clearances, tolerances, stall sensing."""
+
+    approach_clearance: float = 0.6  # grapple above the log before going down
+    carry_clearance: float = 0.5  # grapple above the highest obstacle while carrying
+    tolerance_xy: float = 0.06  # horizontal precision needed over a log / the target
+    tolerance_z: float = 0.1
+    align_tolerance: float = math.radians(5.0)
+    settle_speed: float = 0.15  # tip speed below which a position counts as reached
+    stall_speed: float = 0.02  # grapple or claw speed below which it "has stopped"
+    stall_hold: float = 0.35  # how long it must have stopped
+    min_press: float = 0.4  # shortest time the claws are worked before judging them
+    min_down_speed: float = 0.1  # keep pressing down gently near a support
+    release_timeout: float = 4.0  # give up waiting for the claws to open
+    grapple_half_width: float = 0.8  # open claws' horizontal reach from the grapple centre
+    claw_reach: float = 0.35  # how far the open claw tips hang below the grapple centre
+    drop_time: float = 0.3  # a held log must be gone this long to count as dropped
+    drag_fraction: float = 0.25  # claws closing slower than this share of full speed drag
+    calm_swing: float = math.radians(8.0)  # load swing small enough to lower it
+
+
+class PickAndPlace:
+    """Target points in tip space: above log, down, grip, up, over target, down, release.
+
+    The grapple's height and the tip's horizontal position are controlled (the grapple
+    hangs under the tip). Which log: the one nearest the tip not yet delivered (the top
+    of a pile; the same rule as the automated task's). Getting onto a support or a log
+    is sensed as the grapple stopping while pushed down; a closed grip as the claws
+    stopping while closed on, or the log held.
+    While carrying and lowering, the rotator turns the log along the target region's
+    long horizontal axis (between the loader's poles, along the forwarder's bunk).
+    A log out of ``view.held`` for less than ``drop_time`` is still held (contacts
+    flicker while the claws squeeze it).
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        goal: TaskGoal,
+        params: OperatorParams,
+        layout: TipStickLayout,
+        config: PickAndPlaceConfig | None = None,
+    ) -> None:
+        self.scene = scene
+        self.goal = goal
+        self.params = params
+        self.layout = layout
+        self.config = config or PickAndPlaceConfig()
+        self.source = scene.region(goal.source)
+        self.target = scene.region(goal.target)
+        tops = [b.center[2] + b.half_size[2] for b in (*scene.obstacles, *scene.regions)]
+        self._obstacle_top = max(tops) if tops else 0.0
+        # static geometry as arrays, once: obstacle boxes, target box, axes
+        self._box_c = np.array([b.center for b in scene.obstacles], dtype=float).reshape(-1, 3)
+        self._box_h = np.array([b.half_size for b in scene.obstacles], dtype=float).reshape(-1, 3)
+        self._t_center = np.asarray(self.target.center, dtype=float)
+        self._t_half = np.asarray(self.target.half_size, dtype=float)
+        self._t_floor = float(self._t_center[2] - self._t_half[2])
+        ra = np.asarray(layout.rotator_axis, dtype=float)
+        self._rot_axis = tuple(float(x) for x in ra / np.linalg.norm(ra))
+        self._t_axis = (1.0, 0.0, 0.0) if self._t_half[0] >= self._t_half[1] else (0.0, 1.0, 0.0)
+        self._zero3 = np.zeros(3)
+        self._unheld = 0.0  # how long the chosen log has been out of view.held
+        self._place_cache: dict[int, np.ndarray] = {}
+        self._held_for = 0.0  # how long it has been held while gripping
+        self.phase = Phase.APPROACH
+        self.log: int | None = None
+        self._since = 0.0  # time in the current phase
+        self._stopped = 0.0  # how long the grapple (or claw) has been still
+        self._grip_z = 0.0  # grapple height where the claws closed
+        self._moved = False  # the grapple/claw has moved in this phase
+        self.delivered: set[int] = set()
+
+    # -- helpers -----------------------------------------------------------------------
+    def _radius(self, i: int | None) -> float:
+        r = self.scene.log_radius
+        return float(r[i]) if i is not None and i < len(r) else 0.1
+
+    def _carry_z(self, view: Observation) -> float:
+        hang = float(view.tip[2] - view.grapple_pos[2])
+        ws = self.scene.workspace
+        top = ws.center[2] + ws.half_size[2] - hang - 0.05
+        c = self.config
+        # the open claws' tips, or the held log's underside (grapple centre on its axis,
+        # with room for some tilt), clear of the highest obstacle by carry_clearance
+        below = max(c.claw_reach, 2 * self._radius(self.log))
+        return min(self._obstacle_top + c.carry_clearance + below, top)
+
+    def _in_target(self, view: Observation) -> set[int]:
+        pos = view.log_pos
+        if not len(pos):
+            return set()
+        away = np.abs(pos - self._t_center) > self._t_half + 0.05
+        inside = np.flatnonzero(~(away[:, 0] | away[:, 1] | away[:, 2])).tolist()
+        return {i for i in inside if i not in view.held}
+
+    def _place_xy(self, i: int | None) -> np.ndarray:
+        """Where to set log ``i`` down in the target (x, y), as the automation does
+        (`atvs_study.tasks.placement.place_xy`). Computed once per log."""
+        key = -1 if i is None else i
+        cached = self._place_cache.get(key)
+        if cached is None:
+            lengths = self.scene.log_length
+            half_len = 0.5 * lengths[key] if 0 <= key < len(lengths) else 0.0
+            cached = place_xy(self.target, self.scene.obstacles, half_len, self._radius(i))
+            self._place_cache[key] = cached
+        return cached
+
+    def _calm(self, view: Observation) -> bool:
+        """The load hangs within ``calm_swing`` of plumb under the tip."""
+        hx, hy, hz = (view.tip - view.grapple_pos).tolist()
+        return hz > 0 and math.hypot(hx, hy) <= math.tan(self.config.calm_swing) * hz
+
+    def _holding(self, view: Observation, p: Percept) -> bool:
+        """The chosen log is held, or was within the last ``drop_time``."""
+        if self.log in view.held:
+            self._unheld = 0.0
+            return True
+        self._unheld += p.dt
+        return self._unheld < self.config.drop_time
+
+    def _choose_log(self, view: Observation, done: set[int] | None = None) -> int | None:
+        done = self._in_target(view) if done is None else done
+        candidates = [i for i in range(len(view.log_pos)) if i not in done]
+        if not candidates:
+            return None
+        g = view.grapple_pos
+        # a log right under a lowered grapple is the one being taken (maybe by the automation)
+        near = [
+            i
+            for i in candidates
+            if np.linalg.norm(view.log_pos[i, :2] - g[:2]) < 0.25
+            and 0 <= g[2] - view.log_pos[i, 2] < self.config.approach_clearance + 0.2
+        ]
+        if near:
+            return min(near, key=lambda i: float(np.linalg.norm(view.log_pos[i] - g)))
+        # the log nearest the tip, as the automated task chooses (its path and guidance
+        # then lead to the log the operator is going for); on a pile that is the top one
+        d = np.linalg.norm(view.log_pos[candidates] - view.tip, axis=1)
+        return candidates[int(np.argmin(d))]
+
+    def _go(self, p: Percept, target_xy: np.ndarray, target_z: float, **kw: float) -> np.ndarray:
+        """Tip velocity to bring the tip over ``target_xy`` and the grapple to ``target_z``;
+        rise first when the straight way would run the load through an obstacle."""
+        view = p.view
+        # where the crane will be when this command takes effect (the operator's lead)
+        ahead = self.params.prediction * (self.params.delay + self.params.lag)
+        tip = view.tip + ahead * p.tip_vel
+        gz = view.grapple_pos[2] + ahead * p.grapple_vel[2]
+        frame = self._slew_frame(tip, target_xy)
+        if frame is None:
+            ex, ey = float(target_xy[0] - tip[0]), float(target_xy[1] - tip[1])
+        else:
+            ex, ey = frame[0], frame[1]  # radial gap, arc to swing through (m)
+        error = np.array([ex, ey, target_z - gz])
+        goal_point = np.array([target_xy[0], target_xy[1], target_z])
+        c = self.config
+        horizontal_far = math.hypot(ex, ey) > c.tolerance_xy
+        if horizontal_far and _segment_blocked(
+            view.grapple_pos,
+            goal_point,
+            self._box_c,
+            self._box_h,
+            c.grapple_half_width,
+            c.claw_reach + 2 * self._radius(self.log),
+        ):
+            # the way is blocked: up to carrying height first, then across at that height
+            carry = self._carry_z(view)
+            if view.grapple_pos[2] < carry - self.config.tolerance_z:
+                error[:2] = 0.0
+            error[2] = carry - view.grapple_pos[2]
+        if frame is None:
+            return drive_toward(error, self.params, self.layout, **kw)
+        # swing in stick terms: the arc is scaled to the tip speed a full swing gives, so
+        # the preferred speed caps radial, vertical and slewing moves alike
+        _, _, ux, uy, r = frame
+        rate = self.layout.slew_rate
+        scale = self.layout.tip_speed / (rate * r) if rate > 0 else 1.0
+        error[1] *= scale
+        v = drive_toward(error, self.params, self.layout, **kw)
+        v_r, v_t = float(v[0]), float(v[1]) / scale
+        return np.array([v_r * ux - v_t * uy, v_r * uy + v_t * ux, float(v[2])])
+
+    def _slew_frame(
+        self, tip: np.ndarray, target_xy: np.ndarray
+    ) -> tuple[float, float, float, float, float] | None:
+        """For a slewing crane (``layout.slew_center``): (radial gap, arc to swing through,
+        radial unit x, y, radius) from the tip to ``target_xy``; None for a gantry.
+
+        Its operator thinks in slew and reach, not in straight lines: driven this way the
+        tip follows an arc around the column instead of cutting across it (where the
+        crane cannot reach and the load would hit the machine).
+        """
+        centre = self.layout.slew_center
+        if centre is None:
+            return None
+        rx, ry = float(tip[0]) - centre[0], float(tip[1]) - centre[1]
+        r = math.hypot(rx, ry)
+        tx, ty = float(target_xy[0]) - centre[0], float(target_xy[1]) - centre[1]
+        rt = math.hypot(tx, ty)
+        if r < 0.3 or rt < 0.3:
+            return None  # at the column: no meaningful slew direction
+        swing = math.atan2(rx * ty - ry * tx, rx * tx + ry * ty)  # angle to slew through
+        return rt - r, 0.5 * (r + rt) * swing, rx / r, ry / r, r
+
+    def _rotate_to(self, view: Observation, i: int) -> float:
+        """Rotator rate turning the open grapple's jaws along log ``i``."""
+        err = _line_angle(quat_x(view.grapple_quat), quat_x(view.log_quat[i]), self._rot_axis)
+        return self._rotator_rate(err)
+
+    def _rotate_along_target(self, view: Observation) -> float:
+        """Rotator rate turning the held log along the target region's long axis."""
+        q = view.log_quat[self.log] if self.log is not None else view.grapple_quat
+        return self._rotator_rate(_line_angle(quat_x(q), self._t_axis, self._rot_axis))
+
+    def _rotator_rate(self, err: float) -> float:
+        cap = self.params.speed * self.layout.rotator_speed
+        return min(max(self.params.gain * err, -cap), cap)
+
+    def _enter(self, phase: Phase) -> None:
+        self.phase = phase
+        self._since = 0.0
+        self._stopped = 0.0
+        self._moved = False
+        self._held_for = 0.0
+        self._unheld = 0.0
+
+    def _stopped_for(self, speed: float, p: Percept) -> bool:
+        """Whether what this phase moves (grapple or claws) has moved and then stopped:
+        something was reached. Before it has moved, standing still means nothing."""
+        c = self.config
+        if abs(speed) >= 3 * c.stall_speed:
+            self._moved = True
+        self._stopped = self._stopped + p.dt if abs(speed) < c.stall_speed else 0.0
+        return self._moved and self._since > c.min_press and self._stopped >= c.stall_hold
+
+    # -- the decision ------------------------------------------------------------------
+    def decide(self, p: Percept) -> Decision:
+        view, c = p.view, self.config
+        self._since += p.dt
+        self.delivered = self._in_target(view)
+        # finished once enough logs lie in the target and the grapple has let go and risen
+        if self.phase is Phase.APPROACH and len(self.delivered) >= self.goal.logs:
+            self._enter(Phase.DONE)
+        if self.phase is Phase.DONE:
+            return Decision.idle(self.phase)
+
+        if self.phase is Phase.APPROACH:
+            self.log = self._choose_log(view, self.delivered)
+            if self.log is None:
+                self._enter(Phase.DONE)
+                return Decision.idle(self.phase)
+            lp = view.log_pos[self.log]
+            v = self._go(p, lp[:2], float(lp[2]) + c.approach_clearance)
+            rot = self._rotate_to(view, self.log)
+            buttons = _OPEN if view.claw_opening < 0.6 else _NONE
+            e = lp[:2] - view.tip[:2]
+            dz = abs(float(lp[2]) + c.approach_clearance - view.grapple_pos[2])
+            aligned = abs(rot) <= self.params.gain * c.align_tolerance
+            over_log = np.linalg.norm(e) < c.tolerance_xy and aligned and not buttons
+            settled = dz < c.tolerance_z and np.linalg.norm(p.tip_vel) < c.settle_speed
+            # already below the approach height over the log (an automation went straight
+            # down): the descent has begun, whoever started it
+            below = view.grapple_pos[2] < float(lp[2]) + c.approach_clearance - c.tolerance_z
+            if over_log and (settled or below):
+                self._enter(Phase.DESCEND)
+            return Decision(v_tip=v, rotate=rot, buttons=buttons, phase=self.phase, moving=True)
+
+        assert self.log is not None
+        lp = view.log_pos[self.log]
+        if self.phase is Phase.DESCEND:
+            v = self._go(p, lp[:2], float(lp[2]), min_speed=c.min_down_speed)
+            rot = self._rotate_to(view, self.log)
+            if abs(view.grapple_pos[2] - lp[2]) < 0.03 or self._stopped_for(p.grapple_vel[2], p):
+                self._enter(Phase.GRIP)
+            return Decision(v_tip=v, rotate=rot, phase=self.phase, moving=True)
+
+        if self.phase is Phase.GRIP:
+            if self.log in view.held:
+                self._held_for += p.dt
+            elif not self._holding(view, p):
+                self._held_for = 0.0
+            held = self._since > c.min_press and self._held_for >= c.stall_hold
+            if view.claw_opening < 0.01 or self._stopped_for(p.claw_rate, p) or held:
+                self._grip_z = float(view.grapple_pos[2])
+                self._enter(Phase.LIFT)
+                return Decision(v_tip=self._zero3, buttons=_CLOSE, phase=self.phase)
+            # claws closing far slower than they can: their tips drag along the support
+            # under the log (the grapple sits too low), so ease the grapple up a little
+            dragging = (
+                self._since > c.min_press
+                and -p.claw_rate < c.drag_fraction * self.layout.claw_rate
+                and abs(p.claw_rate) >= c.stall_speed
+            )
+            v = np.array([0.0, 0.0, c.min_down_speed]) if dragging else self._zero3
+            return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase)
+
+        if self.phase is Phase.LIFT:
+            carry = self._carry_z(view)
+            v = self._go(p, view.tip[:2].copy(), carry)
+            lifted = view.grapple_pos[2] - self._grip_z > 0.3
+            # high enough, or already carried across (an automation chose a lower height)
+            across = lifted and float(np.linalg.norm(p.tip_vel[:2])) > c.settle_speed
+            if lifted and not self._holding(view, p):
+                self._enter(Phase.APPROACH)  # missed it: open and try again
+            elif abs(carry - view.grapple_pos[2]) < c.tolerance_z or across:
+                self._enter(Phase.TRANSPORT)
+            return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase, moving=True)
+
+        t_center = self._place_xy(self.log)
+        if self.phase is Phase.TRANSPORT:
+            v = self._go(p, t_center[:2], self._carry_z(view))
+            rot = self._rotate_along_target(view)
+            tip, half, centre = view.tip, self._t_half, self._t_center
+            if not self._holding(view, p):
+                self._enter(Phase.APPROACH)  # dropped on the way
+            elif (
+                math.hypot(t_center[0] - tip[0], t_center[1] - tip[1]) < c.tolerance_xy + 0.04
+                and norm3(p.tip_vel) < c.settle_speed
+                and self._calm(view)  # wait for the load to stop swinging (§7.2.2)
+            ) or (
+                # already going down over the target (an automation placing the load)
+                abs(tip[0] - centre[0]) <= half[0]
+                and abs(tip[1] - centre[1]) <= half[1]
+                and p.grapple_vel[2] < -c.settle_speed
+                and self._calm(view)
+            ):
+                self._enter(Phase.LOWER)
+            return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
+
+        if self.phase is Phase.LOWER:
+            v = self._go(
+                p, t_center[:2], self._t_floor + self._radius(self.log), min_speed=c.min_down_speed
+            )
+            rot = self._rotate_along_target(view)
+            if self._stopped_for(p.grapple_vel[2], p):
+                self._enter(Phase.RELEASE)
+            return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
+
+        if self.phase is Phase.RELEASE:
+            # opening is unobstructed: wait until the claws are well open (a stopped claw
+            # here only means the press has not taken effect yet)
+            if view.claw_opening > 0.8 or self._since > c.release_timeout:
+                self._enter(Phase.RETREAT)
+            return Decision(v_tip=self._zero3, buttons=_OPEN, phase=self.phase)
+
+        # RETREAT: clear the pile before the next log
+        carry = self._carry_z(view)
+        v = self._go(p, view.tip[:2].copy(), carry)
+        clear = view.grapple_pos[2] > self._obstacle_top + c.claw_reach  # above every pile
+        if abs(carry - view.grapple_pos[2]) < 2 * c.tolerance_z or clear:
+            self._enter(Phase.APPROACH)
+        return Decision(v_tip=v, phase=self.phase, moving=True)
