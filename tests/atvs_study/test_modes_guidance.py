@@ -84,3 +84,26 @@ def test_joint_limit_and_obstacle_cues_push_away():
     view = dataclasses.replace(obs, q=q, tip=top + np.array([0.0, 0.0, 0.44]), grapple_pos=top)
     cmd = arb.command(OperatorInput(np.zeros(6), buttons()), view, 0.02)
     assert cmd.guidance[1, 1] > 0 and abs(cmd.guidance[1, 0]) < 1e-9
+
+
+def test_forwarder_pilot_guidance_does_not_push_away_from_the_bunk():
+    # A dry run found it: with the default limit cue (8 % of the ±190° slew range) the
+    # sticks were pushed off the bunk (slew 180°) while the log was placed, and a third
+    # of the simulated operators settled beside the spot and timed out.
+    from pathlib import Path
+
+    from atvs_study.protocol import load_protocol
+
+    root = Path(__file__).resolve().parents[2]
+    protocol = load_protocol(root / "protocols" / "pilot-forwarder.toml")
+    (condition,) = [c for c in protocol.conditions if c.mode == "guidance"]
+    system = make_system("forwarder830-v1")
+    obs = system.read()
+    slew = system.spec.joint_names.index("slew")
+    q = obs.q.copy()
+    q[slew] = np.pi  # over the bunk's long axis, behind the cab
+    view = dataclasses.replace(obs, q=q)
+    pilot = arbiter_for(system, "guidance", **condition.param_dict())
+    np.testing.assert_array_equal(pilot.mode._limits(view), 0.0)
+    default = arbiter_for(system, "guidance", control="tip")
+    assert np.abs(default.mode._limits(view)).max() > 0.1  # what the pilot avoids
