@@ -62,7 +62,7 @@ class TaskConfig:
     hold_time: float = 0.3  # a grasp/release must persist this long to count
     grip_timeout: float = 4.0  # automated grab gives up and retries after this
     grab_open: float = 0.9  # automated grab: claws at least this open before closing
-    lift_check: float = 1.0  # automated grab: lifting this long without a held log = missed
+    lift_check: float = 1.0  # carrying this long without a held log = missed or dropped: pick again
     stall_speed: float = 0.02  # m/s; a leg near its end this slow for stall_time = arrived
     stall_time: float = 0.6
     stall_arrives: bool = True  # off where the operator drives (guidance): idle ≠ blocked
@@ -339,10 +339,13 @@ class WorkCycle:
             self._hold = self._hold + dt if obs.held else 0.0
             if self._hold >= cfg.hold_time:
                 return events + self._enter("to_place", obs, t)
-        if cfg.automate_grip and leg.name == "to_place":
+        if leg.name == "to_place":
+            # nothing held for lift_check: an automated grab lifted nothing, or the log
+            # slipped out of the operator's grip; either way pick it up again (carrying
+            # on would guide an empty grapple to the bunk)
             self._unheld = 0.0 if obs.held else self._unheld + dt
             if self._unheld >= cfg.lift_check:
-                return events + self._enter("to_pick", obs, t)  # lifted nothing: retry
+                return events + self._enter("to_pick", obs, t)
         arrived = vnorm(obs.tip - leg.target) <= cfg.arrive_tol
         stalled = cfg.stall_arrives and leg.stalled_for >= cfg.stall_time
         # an automated grab closes the claws only once they are open again (a retry

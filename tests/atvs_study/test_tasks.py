@@ -97,3 +97,31 @@ def test_buttons_start_interrupt_and_resume():
     assert cmd.path is None and cmd.authority == 1.0
     ev = arb.command(OperatorInput(axes(), buttons("start")), obs, 0.03).events
     assert next(e.kind for e in ev) == "resume" and arb.task.running
+
+
+def test_a_log_dropped_on_the_way_is_picked_up_again():
+    # From a guidance dry run: the log slipped out of the operator's grip just after the
+    # lift; the task kept guiding an empty grapple to the bunk for the rest of the trial.
+    system = make_system("loader2d-v1")
+    arb = arbiter_for(system, "trajectory")
+    grip = grip_script(arb)
+    dropped_at: list[float] = []
+
+    def script(view, t, op):
+        if arb.task.phase == "to_place" and view.held and not dropped_at:
+            dropped_at.append(t)
+        if dropped_at and arb.task.phase == "to_place":
+            return OperatorInput(np.zeros(len(axes())), buttons("grip_open"))  # lets go
+        return grip(view, t, op)
+
+    recs = run(system, arb, Scripted(script), 40.0, until=lambda r: len(dropped_at) > 0 and (
+        arb.task.phase == "to_pick"))  # fmt: skip
+    assert dropped_at and arb.task.phase == "to_pick"
+    release = next(r.t for r in recs if r.t > dropped_at[0] and not r.obs.held)
+    again = next(
+        e.t
+        for r in recs
+        for e in r.cmd.events
+        if e.kind == "task_state" and e.detail.startswith("to_pick") and e.t > release
+    )
+    assert again - release == pytest.approx(arb.task.config.lift_check, abs=0.02)
