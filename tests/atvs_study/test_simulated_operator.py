@@ -310,7 +310,8 @@ FORWARDER_LIMIT = 180.0  # the pilot protocol's time limit
 
 
 def _forwarder_trial(params: OperatorParams, mode: str, seed: int = 1):
-    """One forwarder trial (log from the ground to the bunk): completion time or None."""
+    """One forwarder trial (log from the ground to the bunk): completion time or None, and
+    the operator (its ``tip_path`` lists the tip positions of the trial)."""
     from atvs_study.loop import Loop
 
     try:
@@ -334,9 +335,11 @@ def _forwarder_trial(params: OperatorParams, mode: str, seed: int = 1):
     loop = Loop(system, op, make_arbiter(system, mode, {}, goal=FORWARDER_GOAL, seed=seed))
     bunk = system.scene().region("bunk")
     rest = 0.0
+    op.tip_path = []
     for _ in range(round(FORWARDER_LIMIT * loop.config.control_rate)):
         rec = loop.step()
         obs = rec.obs
+        op.tip_path.append(obs.tip.copy())
         # the protocol's success rule: a released log resting in the bunk for 0.5 s
         resting = [
             i
@@ -349,12 +352,17 @@ def _forwarder_trial(params: OperatorParams, mode: str, seed: int = 1):
     return None, op
 
 
-def test_forwarder_experts_deliver_the_log_faster_than_novices_in_manual():
-    t_novice, _ = _forwarder_trial(params_for_skill(0.0), "manual")
-    t_expert, op = _forwarder_trial(params_for_skill(1.0), "manual")
+def test_forwarder_experts_deliver_the_log_faster_and_on_a_shorter_path_than_novices():
+    from analysis.metrics import path_length
+
+    t_novice, novice = _forwarder_trial(params_for_skill(0.0), "manual")
+    t_expert, expert = _forwarder_trial(params_for_skill(1.0), "manual")
     assert t_novice is not None and t_expert is not None, (t_novice, t_expert)
     assert t_expert < t_novice < FORWARDER_LIMIT
-    assert op.layout.slew_center is not None  # swings around the column, not across it
+    assert expert.layout.slew_center is not None  # swings around the column, not across it
+    # path error on the same scenario (log and bunk): the excess path of sequential,
+    # noisy moves makes the novice's tip travel farther (19–25 m vs 17–18 m, seeds 1–3)
+    assert path_length(expert.tip_path) < 0.95 * path_length(novice.tip_path)
 
 
 def test_forwarder_shared_mode_completes_with_the_operator_supervising():
