@@ -42,7 +42,7 @@ _modes = _lazy("atvs_study.modes.listing:main")
 
 def _add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a participant session from a protocol file")
-    p.add_argument("protocol")
+    p.add_argument("protocol", help="the study's protocol file (.toml)")
     p.add_argument("--participant", required=True, help="participant id, e.g. P07")
     p.add_argument("--session", default="s1", help="session id (default s1)")
     p.add_argument("--out", default="participants", help="data folder (default participants/)")
@@ -50,12 +50,18 @@ def _add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("dry-run", help="run a whole study with simulated operators")
-    p.add_argument("protocol")
-    p.add_argument("--participants", type=int, default=12)
-    p.add_argument("--jobs", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="participants")
-    p.add_argument("--resume", action="store_true")
+    p.add_argument("protocol", help="the study's protocol file (.toml)")
+    p.add_argument(
+        "--participants", type=int, default=12, help="simulated participants (default 12)"
+    )
+    p.add_argument(
+        "--jobs", type=int, default=1, help="worker processes, one session each (default 1)"
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="population seed: same seed, same data (default 0)"
+    )
+    p.add_argument("--out", default="participants", help="data folder (default participants/)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted dry run")
     p.add_argument(
         "--rerun",
         action="store_true",
@@ -71,7 +77,7 @@ def _add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_replay)
 
     p = sub.add_parser("analyze", help="statistics and a report from recorded data")
-    p.add_argument("data")
+    p.add_argument("data", help="a study folder of recorded sessions (e.g. out/demo)")
     p.add_argument("--report", required=True, help="folder for index.html and plots")
     p.set_defaults(handler=_analyze)
 
