@@ -88,13 +88,16 @@ def _weighted_solve(rows: Sequence[Sequence[float]], w: Sequence[float], v: Sequ
 
     Returns None when J·W·Jᵀ is near singular; the caller then takes the pseudo-inverse.
     """
-    a, b, c = rows
-    m00 = sum(w[i] * a[i] * a[i] for i in range(4))
-    m01 = sum(w[i] * a[i] * b[i] for i in range(4))
-    m02 = sum(w[i] * a[i] * c[i] for i in range(4))
-    m11 = sum(w[i] * b[i] * b[i] for i in range(4))
-    m12 = sum(w[i] * b[i] * c[i] for i in range(4))
-    m22 = sum(w[i] * c[i] * c[i] for i in range(4))
+    (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = rows
+    w0, w1, w2, w3 = w
+    # J·W·Jᵀ written out: `sum(w[i]·a[i]·b[i] for i in range(4))` term for term (the
+    # leading 0.0 is sum's start), without a generator per entry, six times a solve.
+    m00 = 0.0 + w0 * a0 * a0 + w1 * a1 * a1 + w2 * a2 * a2 + w3 * a3 * a3
+    m01 = 0.0 + w0 * a0 * b0 + w1 * a1 * b1 + w2 * a2 * b2 + w3 * a3 * b3
+    m02 = 0.0 + w0 * a0 * c0 + w1 * a1 * c1 + w2 * a2 * c2 + w3 * a3 * c3
+    m11 = 0.0 + w0 * b0 * b0 + w1 * b1 * b1 + w2 * b2 * b2 + w3 * b3 * b3
+    m12 = 0.0 + w0 * b0 * c0 + w1 * b1 * c1 + w2 * b2 * c2 + w3 * b3 * c3
+    m22 = 0.0 + w0 * c0 * c0 + w1 * c1 * c1 + w2 * c2 * c2 + w3 * c3 * c3
     k00 = m11 * m22 - m12 * m12
     k01 = m02 * m12 - m01 * m22
     k02 = m01 * m12 - m02 * m11
@@ -108,7 +111,12 @@ def _weighted_solve(rows: Sequence[Sequence[float]], w: Sequence[float], v: Sequ
     x0 = (k00 * v[0] + k01 * v[1] + k02 * v[2]) / det
     x1 = (k01 * v[0] + k11 * v[1] + k12 * v[2]) / det
     x2 = (k02 * v[0] + k12 * v[1] + k22 * v[2]) / det
-    return [w[i] * (a[i] * x0 + b[i] * x1 + c[i] * x2) for i in range(4)]
+    return [
+        w0 * (a0 * x0 + b0 * x1 + c0 * x2),
+        w1 * (a1 * x0 + b1 * x1 + c1 * x2),
+        w2 * (a2 * x0 + b2 * x1 + c2 * x2),
+        w3 * (a3 * x0 + b3 * x1 + c3 * x2),
+    ]
 
 
 def protection(

@@ -36,7 +36,7 @@ from functools import cached_property
 
 import numpy as np
 
-from atvs_study.control.trajectory import arc_lengths
+from atvs_study.control.trajectory import Segments, arc_lengths, segments
 from sims.base import Box, Scene
 
 _EPS = 1e-3  # corners sit this far outside the grown boxes, so face-hugging edges are free
@@ -79,6 +79,11 @@ class Plan:
         cum = arc_lengths(self.points)
         cum.flags.writeable = False
         return cum
+
+    @cached_property
+    def segments(self) -> Segments:
+        """The path's `segments` for `closest_point`, kept for the same reason as ``cum``."""
+        return segments(self.points, self.cum)
 
 
 class Planner:

@@ -95,6 +95,50 @@ def segment_index(path: np.ndarray, s: float, *, cum: np.ndarray | None = None) 
     return _segment(arc_lengths(path) if cum is None else cum, s)
 
 
+@dataclass(frozen=True)
+class Segments:
+    """What `closest_point` needs of a path that does not depend on the point: each
+    segment's start ``a``, direction ``d``, ``d·d`` and arc lengths. A path is searched
+    twice every control period (task progress, tracker) and only changes when it is
+    re-planned, so a `Plan` keeps these with it (`Plan.segments`)."""
+
+    a: np.ndarray  # (k − 1, 3)
+    d: np.ndarray  # (k − 1, 3)
+    pos: np.ndarray  # d·d > 0
+    dd_safe: np.ndarray  # d·d, 1 where it is 0 (divide only where defined)
+    c0: np.ndarray  # arc length at each segment's start
+    c1: np.ndarray  # … and end
+    seg: np.ndarray  # c1 − c0
+    good: np.ndarray  # seg > 0
+    seg_safe: np.ndarray  # seg, 1 where it is 0
+    total: float  # cum[−1]
+
+
+def segments(path: np.ndarray, cum: np.ndarray | None = None) -> Segments:
+    """The `Segments` of ``path`` (``cum``: its `arc_lengths`)."""
+    if cum is None:
+        cum = arc_lengths(path)
+    a = path[:-1]
+    d = path[1:] - a
+    c0, c1 = cum[:-1], cum[1:]
+    seg = c1 - c0
+    dd = np.einsum("ij,ij->i", d, d)
+    pos = dd > 0
+    good = seg > 0
+    return Segments(
+        a=a,
+        d=d,
+        pos=pos,
+        dd_safe=np.where(pos, dd, 1.0),
+        c0=c0,
+        c1=c1,
+        seg=seg,
+        good=good,
+        seg_safe=np.where(good, seg, 1.0),
+        total=float(cum[-1]),
+    )
+
+
 def closest_point(
     path: np.ndarray,
     p: np.ndarray,
@@ -102,39 +146,35 @@ def closest_point(
     s_min: float = -np.inf,
     s_max: float = np.inf,
     cum: np.ndarray | None = None,
+    segs: Segments | None = None,
 ) -> tuple[np.ndarray, float]:
     """The point of the path closest to ``p`` within arc lengths ``[s_min, s_max]``.
 
     Returns ``(point, s)``. Ties go to the smallest ``s`` so the result is deterministic.
+    ``segs``: the path's `segments`, when the caller keeps them (same result).
     """
     p = np.asarray(p, dtype=float)
     if len(path) == 1:
         return path[0].copy(), 0.0
-    if cum is None:
-        cum = arc_lengths(path)
+    if segs is None:
+        segs = segments(path, cum)
     s_min = max(float(s_min), 0.0)
-    s_max = min(float(s_max), float(cum[-1]))
+    s_max = min(float(s_max), segs.total)
     if s_max < s_min:
         s_min = s_max
-    a = path[:-1]
-    d = path[1:] - a
-    c0, c1 = cum[:-1], cum[1:]
-    seg = c1 - c0
-    dd = np.einsum("ij,ij->i", d, d)
-    pos = dd > 0  # divide only where it is defined: no error state to switch
-    f = np.where(pos, np.einsum("ij,ij->i", p - a, d) / np.where(pos, dd, 1.0), 0.0)
+    a, d, c0 = segs.a, segs.d, segs.c0
+    f = np.where(segs.pos, np.einsum("ij,ij->i", p - a, d) / segs.dd_safe, 0.0)
     # Restrict each segment's parameter to the part inside the window: rows (lo, hi).
-    good = seg > 0
     window = np.array([[s_min], [s_max]])
-    lo, hi = np.clip(np.where(good, (window - c0) / np.where(good, seg, 1.0), 0.0), 0.0, 1.0)
-    inside = (c1 >= s_min) & (c0 <= s_max)
+    lo, hi = np.clip(np.where(segs.good, (window - c0) / segs.seg_safe, 0.0), 0.0, 1.0)
+    inside = (segs.c1 >= s_min) & (c0 <= s_max)
     f = np.clip(f, lo, hi)
     pts = a + f[:, None] * d
     r = pts - p
     dist = np.sqrt(np.add.reduce(r * r, axis=1))  # np.linalg.norm(r, axis=1)
     dist = np.where(inside, dist, np.inf)
     i = int(dist.argmin())
-    return pts[i].copy(), float(cum[i] + f[i] * seg[i])
+    return pts[i].copy(), float(c0[i] + f[i] * segs.seg[i])
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -192,6 +232,7 @@ def follow_the_carrot(
     window: float = 1.0,
     direction: float = 1.0,
     cum: np.ndarray | None = None,
+    segs: Segments | None = None,
 ) -> Carrot:
     """Algorithm 3, steps 1–5 (see the module docstring).
 
@@ -199,18 +240,19 @@ def follow_the_carrot(
     ``[s_hint − window − e, s_hint + window + e]`` (``e`` = distance of ``p`` from the
     previous closest point) so progress cannot jump to a distant part of the path.
     ``direction`` scales the profile's speed: 1 = forward at cruise, 0 = hold position on
-    the path, negative = back up toward the start. ``cum``: the path's `arc_lengths`.
+    the path, negative = back up toward the start. ``cum``: the path's `arc_lengths`,
+    ``segs`` its `segments` (both optional; the same result).
     """
     p = np.asarray(p, dtype=float)
     if cum is None:
         cum = arc_lengths(path)
     total = float(cum[-1])
     if s_hint is None:
-        c, s = closest_point(path, p, cum=cum)
+        c, s = closest_point(path, p, cum=cum, segs=segs)
     else:
         e_prev = vnorm(point_at(path, s_hint, cum=cum) - p)
         w = window + e_prev
-        c, s = closest_point(path, p, s_min=s_hint - w, s_max=s_hint + w, cum=cum)
+        c, s = closest_point(path, p, s_min=s_hint - w, s_max=s_hint + w, cum=cum, segs=segs)
     e = vnorm(c - p)
     lookahead = lookahead_min + lookahead_gain * e
     forward = direction >= 0

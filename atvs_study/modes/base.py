@@ -212,6 +212,7 @@ def tracker(
         s_hint=leg.s,
         direction=direction,
         cum=leg.cum,
+        segs=leg.segments,
     )
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from atvs_study.command import Event
 from atvs_study.control.planner import Carried, Plan
+from atvs_study.control.trajectory import Segments
 from sims.base import Observation
 
 
@@ -49,6 +50,11 @@ class Leg:
     def cum(self) -> np.ndarray:
         """Arc length at each way point of ``path`` (kept with the plan)."""
         return self.plan.cum
+
+    @property
+    def segments(self) -> Segments:
+        """``path``'s segment geometry for `closest_point` (kept with the plan)."""
+        return self.plan.segments
 
 
 class Task(Protocol):

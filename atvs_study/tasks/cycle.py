@@ -321,7 +321,9 @@ class WorkCycle:
         path, cum = leg.path, leg.cum
         e = vnorm(point_at(path, leg.s, cum=cum) - obs.tip)
         w = 1.0 + e
-        _, leg.s = closest_point(path, obs.tip, s_min=leg.s - w, s_max=leg.s + w, cum=cum)
+        _, leg.s = closest_point(
+            path, obs.tip, s_min=leg.s - w, s_max=leg.s + w, cum=cum, segs=leg.segments
+        )
         before = leg.phase
         leg.phase = _forward(before, _phase(path, leg.s, cum))
         events: list[Event] = []

@@ -11,6 +11,7 @@ from atvs_study.control.trajectory import (
     follow_the_carrot,
     length,
     point_at,
+    segments,
     tangent_at,
 )
 
@@ -39,6 +40,21 @@ def test_closest_point_and_its_window():
     _, s_win = closest_point(back, p, s_min=0.0, s_max=2.0)
     assert s_free == pytest.approx(8.0)  # on the returning branch at z = 1
     assert s_win == pytest.approx(1.0)  # on the first branch at z = 0
+
+
+def test_closest_point_with_kept_segments_is_bit_identical():
+    # `Plan.segments` is a cache: with it, closest_point must give the very same bits
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        path = np.round(rng.normal(size=(int(rng.integers(1, 7)), 3)), int(rng.integers(0, 3)))
+        if len(path) > 2:
+            path[1] = path[0]  # a zero-length segment
+        cum = arc_lengths(path)
+        p = path[int(rng.integers(len(path)))] if rng.random() < 0.3 else rng.normal(size=3)
+        lo, hi = np.sort(rng.normal(size=2) * 3)
+        c0, s0 = closest_point(path, p, s_min=lo, s_max=hi, cum=cum)
+        c1, s1 = closest_point(path, p, s_min=lo, s_max=hi, segs=segments(path, cum))
+        assert c0.tobytes() == c1.tobytes() and repr(s0) == repr(s1)
 
 
 def test_speed_profile_ramps_up_cruises_and_stops():
