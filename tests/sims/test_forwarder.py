@@ -299,8 +299,9 @@ def test_grapple_sway_frequency() -> None:
     assert 2.5 <= omega <= 3.0
 
 
-def test_grasp_lift_slew_release_puts_a_log_on_the_bunk() -> None:
-    s = Forwarder830()
+@pytest.mark.parametrize("lean", [False, True], ids=["default", "lean"])
+def test_grasp_lift_slew_release_puts_a_log_on_the_bunk(lean: bool) -> None:
+    s = Forwarder830(lean=lean)
     obs = s.reset(seed=0)
     drv = Driver(s)
     i = int(np.argmin(np.hypot(obs.log_pos[:, 0], obs.log_pos[:, 1])))
