@@ -105,8 +105,12 @@ class ForwarderGeometry:
     crane_base_z: float = 1.0  # slewing axis foot above the axles
     rear_frame_mass: float = 3200.0
     front_frame_mass: float = 4200.0  # engine, cab, transmission
-    # Load space: two bunks with a pair of stakes each, and the front gate.
+    # Load space: two bunks with a pair of stakes each, the front gate, and a bolster (a
+    # bunk without stakes) between them: with the bunks alone, 2.7 m apart, a 3 m log put
+    # down a little off-centre or turned fell between them; stakes in the middle would
+    # leave the open grapple 0.33 m to either side where the logs are set down.
     bunk_x: tuple[float, float] = (-1.9, -4.6)
+    bolster_x: tuple[float, ...] = (-3.25,)
     bunk_top_z: float = 0.8  # above the axles
     bunk_half_width: float = 1.25
     stake_height: float = 1.7

@@ -24,7 +24,7 @@ touches the ground, one contact under the axle instead of the cylinder's two (16
 and sleeping is enabled, so a log at rest on the ground leaves the solver until
 something awake touches it (the machine, driven by ``ctrl``, never sleeps). Either
 change alone left a placed log rolling on the bunk 3 s after release, so the lean model
-also gives ground, bunk and stakes rolling friction (`LEAN_SUPPORT_FRICTION`); the
+also gives ground, bunk and stakes rolling friction (`SUPPORT_FRICTION`); the
 default keeps the original contact model (forwarder830-v1's dynamics; see
 benchmarks/README.md for the measurements).
 """
@@ -49,12 +49,12 @@ SCENE_FILE = "scene.xml"
 # Bits, see the module docstring.
 GROUND, MACHINE, CRANE, GRAPPLE, LOG, WHEEL = 1, 2, 4, 8, 16, 32
 
-# lean=True: what a log rests on (ground, bunk, stakes) resists rolling (condim 6,
-# rolling friction 0.02 m, about 0.15 of the weight at a log's radius) — without it
-# a log that sleeping or the sphere treads leave slightly unsettled keeps rolling on
-# the bunk. The treads have priority, so wheel-ground contacts stay condim 3 with the
-# friction they mixed to before (the larger of each coefficient).
-LEAN_SUPPORT_FRICTION = "0.9 0.005 0.02"
+# What a log rests on resists rolling (condim 6, rolling friction 0.02 m, about 0.15 of
+# the weight at a log's radius): the bunks in both models, and with lean=True also the
+# ground and the stakes — without it a log that sleeping or the sphere treads leave
+# slightly unsettled keeps rolling on the bunk. The treads have priority, so wheel-ground
+# contacts stay condim 3 with the friction they mixed to before (the larger of each).
+SUPPORT_FRICTION = "0.9 0.005 0.02"
 LEAN_GROUND_FRICTION = "0.8 0.01 0.02"
 
 WHEELS: tuple[str, ...] = (
@@ -199,7 +199,7 @@ def machine_xml(g: ForwarderGeometry, *, lean: bool = False) -> str:
     machine = f'contype="{MACHINE}" conaffinity="{GRAPPLE | LOG}"'
     for old, new in (
         (wheel, f'contype="{WHEEL}" conaffinity="{GRAPPLE | LOG}"'),
-        (f"{machine} rgba", f'{machine} condim="6" friction="{LEAN_SUPPORT_FRICTION}" rgba'),
+        (f"{machine} rgba", f'{machine} condim="6" friction="{SUPPORT_FRICTION}" rgba'),
         (joint, joint + tread),
         (
             'integrator="implicitfast"/>',
@@ -223,11 +223,20 @@ def _machine_xml(g: ForwarderGeometry) -> str:
     bt = g.bunk_top_z
     stakes, bunks = [], []
     k = 0
-    for i, bx in enumerate(g.bunk_x):
+    for i, bx in enumerate((*g.bunk_x, *g.bolster_x)):
+        # a log set down on three supports rocks onto two and would keep rolling slowly
+        # without rolling friction (bark on steel does not roll freely)
         bunks.append(
-            _box(f"bunk_{i}", (bx, 0, bt - 0.08), (0.12, g.bunk_half_width, 0.08), "machine")
+            _box(
+                f"bunk_{i}",
+                (bx, 0, bt - 0.08),
+                (0.12, g.bunk_half_width, 0.08),
+                "machine",
+                condim="6",
+                friction=SUPPORT_FRICTION,
+            )
         )
-        for side in (1, -1):
+        for side in (1, -1) if bx in g.bunk_x else ():
             y = side * (g.bunk_half_width - 0.06)
             stakes.append(
                 _box(
@@ -400,7 +409,7 @@ def scene_xml(
     g: ForwarderGeometry, logs: Sequence[LogShape], home_qpos: str = "", *, lean: bool = False
 ) -> str:
     """The scene file: includes the machine, adds ground, light, logs and ``home``
-    (``lean``: the ground resists rolling, see `LEAN_SUPPORT_FRICTION`)."""
+    (``lean``: the ground resists rolling, see `SUPPORT_FRICTION`)."""
     bodies = []
     for i, (s, p) in enumerate(zip(logs, default_log_positions(logs), strict=True)):
         half = s.length / 2 - s.radius

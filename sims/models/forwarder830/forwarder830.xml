@@ -47,8 +47,9 @@
       <inertial pos="-2.45 0 0.35" mass="3200" diaginertia="514.667 9413.33 9666.67"/>
       <geom name="rear_frame" class="machine" type="box" pos="-2.45 0 0.35" size="2.95 0.5 0.28"/>
       <geom name="pedestal" class="machine" type="box" pos="0 0 0.8" size="0.45 0.55 0.2"/>
-      <geom name="bunk_0" class="machine" type="box" pos="-1.9 0 0.72" size="0.12 1.25 0.08"/>
-      <geom name="bunk_1" class="machine" type="box" pos="-4.6 0 0.72" size="0.12 1.25 0.08"/>
+      <geom name="bunk_0" class="machine" type="box" pos="-1.9 0 0.72" size="0.12 1.25 0.08" condim="6" friction="0.9 0.005 0.02"/>
+      <geom name="bunk_1" class="machine" type="box" pos="-4.6 0 0.72" size="0.12 1.25 0.08" condim="6" friction="0.9 0.005 0.02"/>
+      <geom name="bunk_2" class="machine" type="box" pos="-3.25 0 0.72" size="0.12 1.25 0.08" condim="6" friction="0.9 0.005 0.02"/>
       <geom name="stake_0" class="machine" type="box" pos="-1.9 1.19 1.65" size="0.06 0.06 0.85"/>
       <geom name="stake_1" class="machine" type="box" pos="-1.9 -1.19 1.65" size="0.06 0.06 0.85"/>
       <geom name="stake_2" class="machine" type="box" pos="-4.6 1.19 1.65" size="0.06 0.06 0.85"/>
