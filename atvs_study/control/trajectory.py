@@ -233,6 +233,7 @@ def follow_the_carrot(
     direction: float = 1.0,
     cum: np.ndarray | None = None,
     segs: Segments | None = None,
+    travelled_before: float = 0.0,
 ) -> Carrot:
     """Algorithm 3, steps 1–5 (see the module docstring).
 
@@ -241,7 +242,9 @@ def follow_the_carrot(
     previous closest point) so progress cannot jump to a distant part of the path.
     ``direction`` scales the profile's speed: 1 = forward at cruise, 0 = hold position on
     the path, negative = back up toward the start. ``cum``: the path's `arc_lengths`,
-    ``segs`` its `segments` (both optional; the same result).
+    ``segs`` its `segments` (both optional; the same result). ``travelled_before``: arc
+    length already covered on earlier paths of the same move (a re-plan from the moving
+    tip), added to the start ramp's distance going forward.
     """
     p = np.asarray(p, dtype=float)
     if cum is None:
@@ -266,7 +269,7 @@ def follow_the_carrot(
     at_end = s_carrot >= total - 1e-12 if forward else s_carrot <= 1e-12
     if at_end:
         to_go = dist
-    travelled = s if forward else total - s
+    travelled = s + travelled_before if forward else total - s
     speed = profile.speed(travelled, to_go, abs(direction))
     v = delta / dist * speed if dist > 1e-9 else np.zeros(3)
     return Carrot(velocity=v, closest=c, carrot=target, s=s, deviation=e, lookahead=lookahead)

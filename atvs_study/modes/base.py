@@ -211,6 +211,7 @@ def tracker(
         lookahead_gain=float(params["lookahead_gain"]),
         s_hint=leg.s,
         direction=direction,
+        travelled_before=leg.travelled,
         cum=leg.cum,
         segs=leg.segments,
     )

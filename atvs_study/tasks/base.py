@@ -38,6 +38,9 @@ class Leg:
     body: Carried
     version: int = 0
     s: float = 0.0  # progress: arc length of the point closest to the tip
+    # arc length covered on the leg's earlier paths: a re-plan continues the speed ramp
+    # instead of starting again from rest (re-planned every period, it would crawl)
+    travelled: float = 0.0
     phase: str = "up"  # "up", "move", "down" (thesis §7.1.1)
     stalled_for: float = 0.0
     history: list[np.ndarray] = field(default_factory=list)

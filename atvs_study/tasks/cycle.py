@@ -261,6 +261,7 @@ class WorkCycle:
             plan=plan,
             body=leg.body,
             version=self._versions,
+            travelled=leg.travelled + leg.s,
             # a re-plan continues the leg: a new path that starts with a short climb (the
             # tip at the top of its reach, re-planned every period) does not put a leg
             # that is already moving back into `up`

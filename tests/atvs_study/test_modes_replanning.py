@@ -68,3 +68,27 @@ def test_along_path_input_changes_progress_speed_and_backs_up(name):
     assert ds_none > 0.05 and ds_fwd > ds_none  # hurried along the path
     assert ds_back < -0.05  # backed up along the path, toward where the tip came from
     assert arb.task.leg.version == version  # along-path input does not re-plan
+
+
+def test_replanning_every_period_keeps_the_cruise_speed():
+    # A dry run found it: a supervising operator holding a small sideways push re-planned
+    # the leg every period, each new path restarted the speed ramp at 15 % of cruise, and
+    # the load crawled across the machine for two minutes. (The forwarder's first leg is
+    # long enough to cruise on; the loader's is over in 3 s.)
+    system = make_system("forwarder830-v1")
+    arb = arbiter_for(system, "replanning", control="tip", deadband=0.0, speed=0.5, accel=0.4)
+    run(system, arb, Scripted(), 3.0)  # under way at cruise on the first path
+
+    def sideways(view, t, op):
+        leg = arb.task.leg
+        t_hat = tangent_at(leg.path, leg.s)
+        across = np.cross(t_hat, [0.0, 1.0, 0.0] if abs(t_hat[1]) < 0.9 else [1.0, 0.0, 0.0])
+        v = 0.15 * across / np.linalg.norm(across)  # 0.15 m/s > replan_threshold
+        return OperatorInput(arb.layout.axes_for(view, v_tip=v), buttons())
+
+    version = arb.task.leg.version
+    recs = run(system, arb, Scripted(sideways, press_start=False), 1.0)
+    assert arb.task.leg.version >= version + 90  # a new path nearly every period
+    tips = np.array([r.obs.tip for r in recs])
+    speed = np.linalg.norm(np.diff(tips[-31:], axis=0), axis=1).mean() / 0.01  # last 0.3 s
+    assert speed > 0.6 * 0.5, speed
