@@ -70,6 +70,11 @@ MODE_ROLES: dict[str, Role] = {
 }
 
 
+# A crane moving slower than this (m/s), as judged over MOTION_SMOOTHING (s), stands still.
+STILL_SPEED = 0.02
+MOTION_SMOOTHING = 0.25
+
+
 @dataclass(frozen=True, kw_only=True)
 class Hazard:
     kind: str  # "collision", "swing" or "stall"
@@ -125,6 +130,7 @@ class SimulatedOperator:
         self._hazard_clear = 0.0  # how long no hazard has been seen while intervening
         self._intervening: Hazard | None = None
         self._still = 0.0  # how long the crane has stood still in a moving phase
+        self._seen_vel = np.zeros(3)  # tip velocity as the eye judges it (MOTION_SMOOTHING)
         self._phase = ""
         self._started = False
         self.onsets: list[float] = []
@@ -175,7 +181,14 @@ class SimulatedOperator:
             box = self._collision_ahead(view, p.grapple_vel * prm.anticipation)
             if box is not None:
                 return Hazard(kind="collision", detail=box)
-        if d.moving and norm3(p.tip_vel) < 0.02:
+        # standing still is judged from the motion seen over a fraction of a second, not
+        # from one 10 ms difference: a crane at rest vibrates by a few cm/s about where it
+        # stands, which would otherwise reset the stall clock over and over (seen in a dry
+        # run: the automation stopped beside a log and nobody took over for 170 s)
+        if p.dt > 0:
+            k = 1.0 - math.exp(-p.dt / MOTION_SMOOTHING)
+            self._seen_vel += (p.tip_vel - self._seen_vel) * k
+        if d.moving and norm3(self._seen_vel) < STILL_SPEED:
             self._still += p.dt
             if self._still >= prm.stall_time:
                 return Hazard(kind="stall", detail=d.phase)
