@@ -73,8 +73,9 @@ def bench_dry_run(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, 
             * len(pilot.conditions)
             * (pilot.design.practice_trials + pilot.design.measured_trials)
         )
-        # Upper bound: every trial runs to its time limit (timeouts are the common case
-        # for today's simulated operators on the forwarder).
+        # Upper bound: every trial runs to its time limit. The bench's own trials are cut
+        # at dry_time_limit, so their lengths say nothing about the pilot's; the real
+        # figure comes from running the pilot (README "Performance").
         sim_total = n * pilot.task.time_limit
         jobs_max = max(cfg.dry_jobs)
         est = sim_total / rows[str(jobs_max)]["sim_s_per_wall_s"]
