@@ -5,7 +5,7 @@ the same spot.
 The spot is the region's centre, moved along the region's long horizontal axis just far
 enough that the log's ends keep ``margin`` clear of whatever stands inside the region at
 the log's height — the forwarder's front gate, which a log about as long as the load
-space otherwise lands on (its load space is 3.85 m long; the scenario's logs are
+space otherwise lands on (its load space is 3.8 m long; the scenario's logs are
 3.0–4.0 m). When no position clears, the centre is kept.
 """
 
