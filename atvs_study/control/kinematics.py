@@ -258,10 +258,15 @@ class CraneKinematics:
         return rot @ np.array(self._rows(q_tip)[1:])
 
     def joint_velocities(self, q_tip: np.ndarray, v_tip: np.ndarray) -> np.ndarray:
+        v_tip = np.asarray(v_tip, dtype=float)
+        if not v_tip.any():
+            # J⁺·0 = 0 whatever the pose and protections: hands-off operators and idle
+            # automation ask for this several times a period
+            return np.zeros(len(self._speed))
         _, rot = self._pose()
         qd = ik_velocity(
             q_tip,
-            rot.T @ np.asarray(v_tip, dtype=float),
+            rot.T @ v_tip,
             self.geometry,
             self._weights,
             self._limits,

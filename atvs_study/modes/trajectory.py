@@ -66,7 +66,8 @@ class Trajectory:
             qd = m.limit(op.qd)
             return Blend(qd_ref=qd, operator_ref=op.qd, automation_ref=np.zeros(m.n), authority=1.0)
         c = tracker(m, auto.leg, obs, self.params)
-        auto_ref = m.ik(obs, c.velocity) + auto.extra
+        carrot_ref = m.ik(obs, c.velocity)
+        auto_ref = carrot_ref + auto.extra
         auto_ref[m.claw] = 0.0
         if self.at_references:
             op_ref = op.qd
@@ -75,7 +76,8 @@ class Trajectory:
             op_ref = m.ik(obs, op.v_tip)
             op_ref[m.rot] = op.qd[m.rot]
             op_ref[m.claw] = op.qd[m.claw]
-            qd = m.ik(obs, c.velocity + op.v_tip)
+            # hands off (the supervising operator, most of the time): the sum is the carrot
+            qd = m.ik(obs, c.velocity + op.v_tip) if op.v_tip.any() else carrot_ref.copy()
             qd[m.rot] = auto_ref[m.rot] + op.qd[m.rot]
             qd[m.claw] = op.qd[m.claw]
         return Blend(
