@@ -106,10 +106,14 @@ class StudyData:
 
 
 def find_sessions(root: Path) -> list[Path]:
-    """Session folders below ``root`` (or ``root`` itself), sorted for a stable order."""
+    """Session folders below ``root`` (or ``root`` itself), sorted for a stable order;
+    not hidden ones (a session still being created, `SessionStore.create`)."""
     if (root / SESSION_FILE).is_file():
         return [root]
-    return sorted(p.parent for p in root.rglob(SESSION_FILE))
+    found = (p.parent for p in root.rglob(SESSION_FILE))
+    return sorted(
+        d for d in found if not any(part.startswith(".") for part in d.relative_to(root).parts)
+    )
 
 
 def load_study(root: str | Path, *, progress: bool = False) -> StudyData:

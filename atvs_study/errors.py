@@ -18,3 +18,8 @@ class UserError(Exception):
         if fix:
             text += f" — {fix}"
         super().__init__(text)
+
+    def __reduce__(self) -> tuple[type[UserError], tuple[str, str, str]]:
+        # rebuilt from its three parts: a dry-run worker's error reaches the parent
+        # process (pickled) as the same one-line message
+        return (type(self), (self.where, self.problem, self.fix))

@@ -30,6 +30,7 @@ import hashlib
 import json
 import os
 import re
+import shutil
 from dataclasses import asdict, dataclass
 from importlib import metadata
 from pathlib import Path
@@ -240,15 +241,15 @@ class SessionStore:
     def create(cls, protocol: Protocol, plan: SessionPlan, out: str | Path) -> SessionStore:
         path = cls.preflight(protocol, plan.participant, plan.session, out, resume=False)
         path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            path.mkdir()  # not exist_ok: two runners racing for one session cannot both win
-        except FileExistsError:
-            raise UserError(
-                "--session",
-                f"{path} already exists; it is never overwritten",
-                "continue it with --resume, or choose another --session",
-            ) from None
-        copy = path / PROTOCOL_COPY
+        # Built in a hidden folder beside its place and renamed into it, so that a session
+        # folder never exists without its manifest: one left half-made by a kill was taken
+        # neither by a new run ("already exists") nor by --resume ("no session"). The
+        # rename fails onto a folder with anything in it, so of two runners racing for
+        # one session only one wins.
+        building = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        shutil.rmtree(building, ignore_errors=True)  # a dead runner's, with this pid
+        building.mkdir()
+        copy = building / PROTOCOL_COPY
         with open(copy, "wb") as f:
             f.write(protocol.raw)
             f.flush()
@@ -274,8 +275,18 @@ class SessionStore:
             "updated": now_iso(),
             "runs": 1,
         }
-        store = cls(path, manifest, plan)
+        store = cls(building, manifest, plan)
         store.save()
+        try:
+            os.rename(building, path)
+        except OSError:
+            shutil.rmtree(building, ignore_errors=True)
+            raise UserError(
+                "--session",
+                f"{path} already exists; it is never overwritten",
+                "continue it with --resume, or choose another --session",
+            ) from None
+        store.path = path
         return store
 
     @classmethod

@@ -102,6 +102,43 @@ def test_create_writes_manifest_and_protocol_copy_and_never_overwrites(tmp_path,
     assert (store.path / "session.json").read_bytes() == before
 
 
+def test_a_kill_while_creating_leaves_no_half_made_session(tmp_path, protocol, monkeypatch):
+    # Found by the killed-dry-run test: a worker killed between making the session folder
+    # and writing its manifest left a folder that a new run refused ("already exists")
+    # and --resume refused too ("no session to resume").
+    from analysis.load import find_sessions
+
+    out = tmp_path / "data"
+    plan = plan_session(protocol, "P01")
+    final = out / "shuttle-study" / "P01" / "s1"
+    for point in ("save", "rename"):  # dies writing the manifest, or just after it
+
+        def killed(*args, **kwargs):
+            raise KeyboardInterrupt
+
+        with monkeypatch.context() as m:
+            if point == "save":
+                m.setattr(SessionStore, "save", killed)
+            else:
+                m.setattr(os, "rename", killed)
+            with pytest.raises(KeyboardInterrupt):
+                SessionStore.create(protocol, plan, out)
+        assert not final.exists()
+        assert find_sessions(out) == []  # a hidden leftover with a manifest is no session
+    store = SessionStore.create(protocol, plan, out)  # a new run simply starts it
+    assert store.path == final and (final / "session.json").is_file()
+    assert find_sessions(out) == [final]
+
+
+def test_user_errors_cross_process_boundaries_intact():
+    # a dry-run worker's error reaches the parent pickled; it must arrive as the same line
+    import pickle
+
+    e = pickle.loads(pickle.dumps(UserError("p.toml", "bad field", "fix it")))
+    assert isinstance(e, UserError) and str(e) == "p.toml: bad field — fix it"
+    assert (e.where, e.problem, e.fix) == ("p.toml", "bad field", "fix it")
+
+
 def test_resume_needs_a_session_and_the_same_protocol(tmp_path, protocol):
     out = tmp_path / "data"
     with pytest.raises(UserError, match="no session to resume"):
