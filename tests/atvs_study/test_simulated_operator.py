@@ -252,23 +252,27 @@ def _loader_and_modes():
 GOAL = TaskGoal(source="store_a", target="store_b", logs=1)
 
 
-def _trial(params: OperatorParams, mode: str, seed: int, limit: float = 90.0):
-    """One simulated trial: completion time, vertical wobble while carrying, stick activity."""
+def _operator_loop(system, make_arbiter, goal: TaskGoal, params: OperatorParams, mode: str, seed):
+    """A simulated operator for ``mode`` on a freshly reset ``system``, and its loop."""
     from atvs_study.loop import Loop
 
-    system, make_arbiter = _loader_and_modes()
     system.reset(seed=seed)
-    layout = TipStickLayout.for_system(system, {})
     op = make_simulated_operator(
         scene=system.scene(),
-        goal=GOAL,
+        goal=goal,
         mode=mode,
         mode_params={},
-        layout=layout,
+        layout=TipStickLayout.for_system(system, {}),
         params=params,
         rng=np.random.default_rng(seed),
     )
-    loop = Loop(system, op, make_arbiter(system, mode, {}, goal=GOAL, seed=seed))
+    return op, Loop(system, op, make_arbiter(system, mode, {}, goal=goal, seed=seed))
+
+
+def _trial(params: OperatorParams, mode: str, seed: int, limit: float = 90.0):
+    """One simulated trial: completion time, vertical wobble while carrying, stick activity."""
+    system, make_arbiter = _loader_and_modes()
+    op, loop = _operator_loop(system, make_arbiter, GOAL, params, mode, seed)
     carry_z, activity = [], []
     for _ in range(round(limit * 100)):
         rec = loop.step()
@@ -312,8 +316,6 @@ FORWARDER_LIMIT = 180.0  # the pilot protocol's time limit
 def _forwarder_trial(params: OperatorParams, mode: str, seed: int = 1):
     """One forwarder trial (log from the ground to the bunk): completion time or None, and
     the operator (its ``tip_path`` lists the tip positions of the trial)."""
-    from atvs_study.loop import Loop
-
     try:
         import sims
         from atvs_study.modes import make_arbiter
@@ -321,18 +323,7 @@ def _forwarder_trial(params: OperatorParams, mode: str, seed: int = 1):
         system = sims.make("forwarder830-v1")
     except (ImportError, KeyError) as exc:
         pytest.skip(f"needs sims forwarder830-v1 and atvs_study.modes: {exc}")
-    system.reset(seed=seed)
-    layout = TipStickLayout.for_system(system, {})
-    op = make_simulated_operator(
-        scene=system.scene(),
-        goal=FORWARDER_GOAL,
-        mode=mode,
-        mode_params={},
-        layout=layout,
-        params=params,
-        rng=np.random.default_rng(seed),
-    )
-    loop = Loop(system, op, make_arbiter(system, mode, {}, goal=FORWARDER_GOAL, seed=seed))
+    op, loop = _operator_loop(system, make_arbiter, FORWARDER_GOAL, params, mode, seed)
     bunk = system.scene().region("bunk")
     rest = 0.0
     op.tip_path = []
