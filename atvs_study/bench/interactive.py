@@ -15,7 +15,13 @@ from typing import Any
 import numpy as np
 
 from atvs_study.bench.config import PILOTS, BenchConfig, Progress
-from atvs_study.bench.measure import drift_per_minute, end_lag, first_reaction, percentiles
+from atvs_study.bench.measure import (
+    drift_per_minute,
+    end_lag,
+    first_reaction,
+    host_pauses,
+    percentiles,
+)
 from atvs_study.bench.protocols import write_protocol
 from atvs_study.layout import SAMPLES_PARQUET, TRIAL_FILE
 from atvs_study.operators.base import AXES, N_AXES, N_BUTTONS, OperatorInput
@@ -144,6 +150,9 @@ def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress
     inject = max(quiet + 2, steps - max(2, min(round(0.5 * rate), steps // 4)))
     quiet_from = max(1, inject - quiet)
     probe = ProbeOperator(quiet_from=quiet_from, inject=inject)
+    # how often the host itself stops this process, measured just before: each such pause
+    # makes late steps that no change in our loop can avoid
+    host = host_pauses(min(10.0, cfg.interactive_seconds))
     with _env(SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy"):
         from atvs_study.ui.window import PygameDisplay
 
@@ -190,6 +199,7 @@ def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress
         "minutes": minutes,
         "step_lag_ms": {k: 1e3 * v for k, v in percentiles(lags).items()},
         "late_steps": int(meta["timing"]["late_steps"]),
+        "host_pauses": host,
         "late_steps_clock": int(np.sum(lags > period)),
         "max_lag_ms": 1e3 * float(meta["timing"]["max_lag"]),
         "inject_step": inject,

@@ -17,20 +17,54 @@ def percentiles(values: Sequence[float], qs: Sequence[float] = (50, 95, 99)) -> 
     return {f"p{q:g}": float(np.percentile(a, q)) for q in qs}
 
 
-def drift_per_minute(sim_t: Sequence[float], wall_t: Sequence[float]) -> float:
+def drift_per_minute(
+    sim_t: Sequence[float], wall_t: Sequence[float], *, window: float = 1.0
+) -> float:
     """How fast the wall clock runs away from simulated time, in seconds per simulated minute.
 
-    The least-squares slope of ``wall − sim`` against ``sim`` (times 60): a clock whose
-    error accumulates step by step shows up here; a constant offset (a late first step,
-    the sleep overshoot) does not. Positive when the loop falls behind. NaN with fewer
-    than two distinct times.
+    The least-squares slope (times 60) of the median ``wall − sim`` of each ``window`` of
+    simulated time. A clock whose error accumulates shows up here; a constant offset does
+    not, and neither does a burst of late steps that is caught up again: on a shared
+    machine the host freezes the process for tens of milliseconds now and then (the
+    bench's ``host_pauses``), and a plain least-squares fit through every step tilts
+    with wherever such bursts happened to fall. Positive when the loop falls behind.
+    NaN without two windows.
     """
     s, w = np.asarray(sim_t, dtype=float), np.asarray(wall_t, dtype=float)
     if s.size < 2 or s[-1] <= s[0]:
         return math.nan
     lag = (w - w[0]) - (s - s[0])
-    ds = s - s.mean()
-    return float(60.0 * np.dot(ds, lag - lag.mean()) / np.dot(ds, ds))
+    bins = np.floor((s - s[0]) / window).astype(int)
+    edges = np.flatnonzero(np.diff(bins)) + 1
+    centres = np.array([c.mean() for c in np.split(s, edges)])
+    medians = np.array([np.median(c) for c in np.split(lag, edges)])
+    if centres.size < 2:
+        return math.nan
+    dc = centres - centres.mean()
+    return float(60.0 * np.dot(dc, medians - medians.mean()) / np.dot(dc, dc))
+
+
+def host_pauses(seconds: float, *, threshold: float = 0.005) -> dict[str, float]:
+    """Busy-wait ``seconds`` and count the gaps longer than ``threshold`` between two reads
+    of the clock: time the host did not run this process at all (another tenant, the
+    hypervisor). They happen whatever our code does and show up as late control steps."""
+    import time
+
+    now = time.perf_counter
+    gaps: list[float] = []
+    t0 = last = now()
+    while last - t0 < seconds:
+        t = now()
+        if t - last > threshold:
+            gaps.append(t - last)
+        last = t
+    return {
+        "seconds": seconds,
+        "pauses": len(gaps),
+        "pauses_per_minute": 60.0 * len(gaps) / seconds,
+        "longest_ms": 1e3 * max(gaps, default=0.0),
+        "paused_fraction": sum(gaps) / seconds,
+    }
 
 
 def end_lag(sim_t: Sequence[float], wall_t: Sequence[float], sim0: float, wall0: float) -> float:

@@ -85,14 +85,15 @@ def format_table(r: Mapping[str, Any]) -> str:
         "",
         "Interactive loop (runner + PygameDisplay, SDL dummy video, real-time clock)",
         f"{'system':<16} {'s':>4} {'frames':>6} {'p50 ms':>7} {'p95 ms':>7} {'p99 ms':>7} "
-        f"{'drift ms/min':>12} {'late':>5} {'latency':>8} {'guidance':>9}  view",
+        f"{'drift ms/min':>12} {'late':>5} {'host pauses':>12} {'latency':>8} "
+        f"{'guidance':>9}  view",
     ]
     for name, x in r["interactive"].items():
         fm = x["frame_ms"]
         out.append(
             f"{name:<16} {_f(x['seconds'], '.0f'):>4} {x['frames']:>6} {_f(fm['p50'], '.2f'):>7} "
             f"{_f(fm['p95'], '.2f'):>7} {_f(fm['p99'], '.2f'):>7} "
-            f"{_f(x['drift_ms_per_min'], '.3f'):>12} {x['late_steps']:>5} "
+            f"{_f(x['drift_ms_per_min'], '.3f'):>12} {x['late_steps']:>5} {_pauses(x):>12} "
             f"{_f(x['latency_periods'], 'd'):>8} "
             f"{'every' if x['guidance_updated_every_period'] else 'STALE':>9}  {x['view'][:40]}"
         )
@@ -107,6 +108,14 @@ def format_table(r: Mapping[str, Any]) -> str:
         note = f" ({g['note']})" if g["note"] else ""
         out.append(f"  {met}  {g['goal']}: {value}{note}")
     return "\n".join(out)
+
+
+def _pauses(x: Mapping[str, Any]) -> str:
+    """Host pauses before the run: per minute and the longest (absent in older results)."""
+    h = x.get("host_pauses")
+    if not h:
+        return "—"
+    return f"{h['pauses_per_minute']:.0f}/min ≤{h['longest_ms']:.0f}ms"
 
 
 def _jsonable(x: Any) -> Any:

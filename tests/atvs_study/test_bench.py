@@ -34,6 +34,24 @@ def test_drift_is_the_slope_of_wall_minus_sim_per_minute():
     wall[0] -= 0.02
     assert abs(drift_per_minute(sim, wall)) < 5e-5  # 0.05 ms per minute
     assert math.isnan(drift_per_minute([1.0], [1.0]))
+    assert math.isnan(drift_per_minute([0.0, 0.5], [0.0, 0.5]))  # one window only
+
+
+def test_drift_ignores_late_bursts_that_are_caught_up_but_not_an_accumulating_error():
+    sim = np.arange(0.0, 60.0, 0.01)
+    # host pauses of 60 ms, caught up over the next six steps, all in the last 20 s: a
+    # least-squares line through every step tilts by about 1 ms/min; the clock did not drift
+    wall = sim.copy()
+    for start in range(4000, 6000, 150):
+        wall[start : start + 6] += np.linspace(0.06, 0.01, 6)
+    lag = wall - sim
+    ds = sim - sim.mean()
+    naive = 60.0 * np.dot(ds, lag - lag.mean()) / np.dot(ds, ds)
+    assert naive > 5e-4
+    assert abs(drift_per_minute(sim, wall)) < 1e-6
+    # the same bursts on a clock that really loses 2 ms per minute: the drift is still seen
+    slow = wall + sim * (0.002 / 60.0)
+    assert drift_per_minute(sim, slow) == pytest.approx(2e-3, rel=0.02)
 
 
 def test_end_lag_counts_from_the_anchor():
