@@ -306,15 +306,15 @@ class SimulatedOperator:
                 d = self._supervise(p, d, t)
             self._phase = d.phase
             wanted = d.buttons
-            desired = tip_axes(self.layout, d.v_tip, d.rotate, p.view)
             # intermittent correction: only after the refractory interval, and only when
-            # the plan is off by more than the dead zone
-            if t - self._last_onset >= prm.refractory - 1e-9 and (
-                np.max(np.abs(desired - self._plan)) > prm.dead_zone
-            ):
-                self._plan = np.clip(submovement(desired, prm, self.rng), -1.0, 1.0)
-                self._last_onset = t
-                self.onsets.append(t)
+            # the plan is off by more than the dead zone (the intent's stick positions,
+            # an IK solve, are only worked out when a correction may start)
+            if t - self._last_onset >= prm.refractory - 1e-9:
+                desired = tip_axes(self.layout, d.v_tip, d.rotate, p.view)
+                if np.max(np.abs(desired - self._plan)) > prm.dead_zone:
+                    self._plan = np.clip(submovement(desired, prm, self.rng), -1.0, 1.0)
+                    self._last_onset = t
+                    self.onsets.append(t)
         # neuromuscular lag: exact first-order step over dt (the factor changes with dt only)
         if dt != self._dt_alpha[0]:
             self._dt_alpha = (dt, 1.0 - math.exp(-dt / prm.lag) if dt > 0 else 0.0)
