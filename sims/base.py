@@ -115,6 +115,21 @@ class Box:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SlewColumn:
+    """A slewing crane's column, for planners: the tip swings around it, and the slew
+    joint ``joint`` turns within ``lower``..``upper`` (rad) from ``heading``, the world
+    angle of slew 0. ``radius`` is the smallest horizontal distance from the axis at
+    which a move should pass (the folded crane cannot reach much nearer)."""
+
+    center: tuple[float, float]
+    radius: float
+    joint: str
+    lower: float
+    upper: float
+    heading: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scene:
     """Static layout for tasks, planners, metrics and drawing.
 
@@ -122,6 +137,7 @@ class Scene:
     ``"store_b"`` for the loader; ``"bunk"`` and ``"ground"`` for the forwarder).
     ``obstacles``: solids the load must keep clear of (poles, stakes, cab, frames).
     ``workspace``: the box the tip can reach (for planners and the HUD).
+    ``slew``: the column a slewing crane's tip swings around (None for a gantry).
     """
 
     regions: tuple[Box, ...]
@@ -129,6 +145,7 @@ class Scene:
     workspace: Box
     log_length: tuple[float, ...] = ()
     log_radius: tuple[float, ...] = ()
+    slew: SlewColumn | None = None
 
     def region(self, name: str) -> Box:
         for r in self.regions:

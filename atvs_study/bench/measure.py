@@ -23,17 +23,18 @@ def drift_per_minute(
     """How fast the wall clock runs away from simulated time, in seconds per simulated minute.
 
     The least-squares slope (times 60) of the median ``wall − sim`` of each ``window`` of
-    simulated time. A clock whose error accumulates shows up here; a constant offset does
-    not, and neither does a burst of late steps that is caught up again: on a shared
+    simulated time (a tenth of the run if shorter). A clock whose error accumulates
+    shows up here; a constant offset does not, and neither does a burst of late steps that is caught up again: on a shared
     machine the host freezes the process for tens of milliseconds now and then (the
     bench's ``host_pauses``), and a plain least-squares fit through every step tilts
     with wherever such bursts happened to fall. Positive when the loop falls behind.
-    NaN without two windows.
+    NaN with fewer than two distinct times.
     """
     s, w = np.asarray(sim_t, dtype=float), np.asarray(wall_t, dtype=float)
     if s.size < 2 or s[-1] <= s[0]:
         return math.nan
     lag = (w - w[0]) - (s - s[0])
+    window = min(window, (s[-1] - s[0]) / 10.0)  # at least ten windows in a short run
     bins = np.floor((s - s[0]) / window).astype(int)
     edges = np.flatnonzero(np.diff(bins)) + 1
     centres = np.array([c.mean() for c in np.split(s, edges)])

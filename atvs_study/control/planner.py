@@ -25,12 +25,19 @@ which is what a crane does to leave a store or to enter the bunk. The portal col
 checked against the real obstacles (clearance, no body), so a grapple lowered between
 stakes is still collision-free with the stated clearance.
 
+A slewing crane (a scene with a `sims.base.SlewColumn`, the forwarder) cannot make every
+move straight: one that passes near the column lies inside the folded crane's reach, and
+one whose straight line turns the slew the way its range does not allow would run into
+the slew limit. Given the slew angle, such moves are swung around the column as arcs,
+the way an operator slews and reaches (`Planner._around_column`).
+
 Everything is vectorised numpy; a plan costs well under a control period (see
 ``benchmarks/planner_speed.py``).
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -132,8 +139,19 @@ class Planner:
         return not bool(_hits(path[:-1], path[1:], lo, hi).any())
 
     # -- planning ----------------------------------------------------------------------
-    def plan(self, start: np.ndarray, goal: np.ndarray, body: Carried = Carried()) -> Plan:
-        """A collision-free polyline from ``start`` to ``goal`` (both clipped to the workspace)."""
+    def plan(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        body: Carried = Carried(),
+        *,
+        slew: float | None = None,
+    ) -> Plan:
+        """A collision-free polyline from ``start`` to ``goal`` (both clipped to the workspace).
+
+        ``slew``: the slew joint's angle now, for a scene with a `SlewColumn`: moves are
+        then swung around the column the way the slew range allows (`_around_column`).
+        """
         start, goal = self.clip(start), self.clip(goal)
         lo, hi, corners = self._grown(body)
         s_top, s_ok = self._portal(start, lo, hi)
@@ -143,18 +161,28 @@ class Planner:
         a, b = head[-1], tail[0]
         ok = s_ok and g_ok
         if not _hits(a[None], b[None], lo, hi).any():
-            return self._make(np.array([*head, *tail]), "straight", ok)
-        if self.config.style == "lift":
-            lifted = self._lift(a, b, lo, hi)
+            pts, kind = np.array([*head, *tail]), "straight"
+        else:
+            lifted = self._lift(a, b, lo, hi) if self.config.style == "lift" else None
+            via = None if lifted is not None else self._graph(a, b, lo, hi, corners)
             if lifted is not None:
-                return self._make(np.array([*head, *lifted, *tail]), "lift", ok)
-        via = self._graph(a, b, lo, hi, corners)
-        if via is not None:
-            return self._make(np.array([*head, *via, *tail]), "graph", ok)
-        return self._make(np.array([*head, *tail]), "fallback", False)
+                pts, kind = np.array([*head, *lifted, *tail]), "lift"
+            elif via is not None:
+                pts, kind = np.array([*head, *via, *tail]), "graph"
+            else:
+                pts, kind, ok = np.array([*head, *tail]), "fallback", False
+        if slew is not None and self.scene.slew is not None:
+            pts = self._around_column(pts, slew, lo, hi)
+        return self._make(pts, kind, ok)
 
     def plan_via(
-        self, start: np.ndarray, via: np.ndarray, goal: np.ndarray, body: Carried = Carried()
+        self,
+        start: np.ndarray,
+        via: np.ndarray,
+        goal: np.ndarray,
+        body: Carried = Carried(),
+        *,
+        slew: float | None = None,
     ) -> Plan:
         """A path that passes through ``via`` (an operator's way point, §6.2.3).
 
@@ -167,10 +195,70 @@ class Planner:
         top, _ = self._portal(self.clip(via), lo, hi)
         if top is not None:
             via = top
-        first = self.plan(start, via, body)
-        second = self.plan(via, goal, body)
+        first = self.plan(start, via, body, slew=slew)
+        at_via = None if slew is None else self._slew_angle(first.points, slew)
+        second = self.plan(via, goal, body, slew=at_via)
         pts = np.vstack([first.points, second.points[1:]])
         return self._make(pts, "via", first.ok and second.ok)
+
+    # -- slewing cranes ----------------------------------------------------------------
+    def _around_column(
+        self, pts: np.ndarray, slew: float, lo: np.ndarray, hi: np.ndarray
+    ) -> np.ndarray:
+        """``pts`` with each move that a slewing crane cannot make straight swung around
+        the column as an arc (radius and height blended from end to end).
+
+        A straight move cannot be made when it passes nearer the axis than the column's
+        ``radius`` (inside the folded crane's reach), or when it would turn the slew the
+        other way round than its range allows (from 90° to −120° the straight line passes
+        180°, beyond a ±190° slew at −120° = 240°). An arc that would hit an obstacle is
+        not taken; the move then stays straight, as it was planned.
+        """
+        col = self.scene.slew
+        assert col is not None
+        centre = np.array(col.center)
+        out = [pts[0]]
+        q = slew
+        for a, b in itertools.pairwise(pts):
+            ra, rb = float(np.hypot(*(a[:2] - centre))), float(np.hypot(*(b[:2] - centre)))
+            if float(np.hypot(*(b[:2] - a[:2]))) < 0.1 or min(ra, rb) < 1e-6:
+                out.append(b)  # vertical (or at the axis): no slewing in it
+                continue
+            th_a = _angle(a[:2] - centre) - col.heading
+            th_b = _angle(b[:2] - centre) - col.heading
+            q_b = _slew_target(th_b, q, col.lower, col.upper)
+            sweep = q_b - q
+            straight = _wrap(th_b - th_a)
+            near = _xy_distance(centre, a, b) < col.radius
+            if near or abs(sweep - straight) > 1e-6:
+                n = max(2, int(np.ceil(abs(sweep) / _ARC_STEP)))
+                s = np.arange(1, n)[:, None] / n
+                ang = col.heading + q + s[:, 0] * sweep
+                r = np.maximum(ra + s[:, 0] * (rb - ra), col.radius)
+                arc = np.column_stack(
+                    [
+                        centre[0] + r * np.cos(ang),
+                        centre[1] + r * np.sin(ang),
+                        a[2] + s[:, 0] * (b[2] - a[2]),
+                    ]
+                )
+                legs = np.vstack([a, arc])
+                if not _hits(legs, np.vstack([arc, b]), lo, hi).any():
+                    out.extend(arc)
+            out.append(b)
+            q = q_b
+        return np.array(out)
+
+    def _slew_angle(self, pts: np.ndarray, slew: float) -> float:
+        """The slew angle at the end of ``pts`` when the crane starts at ``slew``."""
+        col = self.scene.slew
+        assert col is not None
+        centre = np.array(col.center)
+        q = slew
+        for b in pts[1:]:
+            if float(np.hypot(*(b[:2] - centre))) > 1e-6:
+                q = _slew_target(_angle(b[:2] - centre) - col.heading, q, col.lower, col.upper)
+        return q
 
     def _make(self, pts: np.ndarray, kind: str, ok: bool) -> Plan:
         pts = _simplify(pts)
@@ -233,6 +321,37 @@ class Planner:
             out.append(nodes[k])
             k = int(prev[k])
         return out[::-1]
+
+
+_ARC_STEP = np.radians(5.0)  # way points along a slew arc: kinks small enough to track smoothly
+
+
+def _angle(v: np.ndarray) -> float:
+    return float(np.arctan2(v[1], v[0]))
+
+
+def _wrap(a: float) -> float:
+    """``a`` in (−π, π]."""
+    return float(np.pi - (np.pi - a) % (2 * np.pi))
+
+
+def _slew_target(theta: float, q: float, lower: float, upper: float) -> float:
+    """The slew angle pointing at direction ``theta`` that is nearest ``q`` within
+    ``lower``..``upper`` (a ±190° slew reaches 170°–190° two ways round)."""
+    base = q + _wrap(theta - q)
+    candidates = [base + k * 2 * np.pi for k in (-1, 0, 1)]
+    inside = [c for c in candidates if lower - 1e-9 <= c <= upper + 1e-9]
+    if not inside:  # not reachable: the nearest limit
+        return min(max(base, lower), upper)
+    return min(inside, key=lambda c: abs(c - q))
+
+
+def _xy_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Horizontal distance from point ``c`` to the segment a→b."""
+    d = b[:2] - a[:2]
+    dd = float(d @ d)
+    t = 0.0 if dd == 0 else min(max(float((c - a[:2]) @ d) / dd, 0.0), 1.0)
+    return float(np.hypot(*(a[:2] + t * d - c)))
 
 
 def _dijkstra(w: np.ndarray, source: int) -> np.ndarray:

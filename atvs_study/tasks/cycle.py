@@ -101,6 +101,10 @@ class WorkCycle:
             PlannerConfig(clearance=self.config.clearance, style=self.config.planner_style),
         )
         self.frame = grapple_frame(spec.kinematics)
+        slew = scene.slew
+        self._slew_joint = (
+            spec.index(slew.joint) if slew is not None and slew.joint in spec.joint_names else None
+        )
         self._rot = spec.indices(JointRole.ROTATOR)
         self._claw = spec.indices(JointRole.CLAW)
         self._state = "idle"
@@ -249,11 +253,12 @@ class WorkCycle:
         leg = self._leg
         if leg is None or self._state not in LEGS:
             return ()
+        slew = self._slew_angle(obs)
         if via is None:
-            plan = self.planner.plan(obs.tip, leg.target, leg.body)
+            plan = self.planner.plan(obs.tip, leg.target, leg.body, slew=slew)
         else:
             via = self.planner.clip(via)
-            plan = self.planner.plan_via(obs.tip, via, leg.target, leg.body)
+            plan = self.planner.plan_via(obs.tip, via, leg.target, leg.body, slew=slew)
         self._versions += 1
         self._leg = Leg(
             name=leg.name,
@@ -305,7 +310,7 @@ class WorkCycle:
             half = 0.5 * self._length(held)
             target = self._place_point(obs, held) + up
             body = Carried(below=hang + r + cfg.grapple_below, radius=max(half, cfg.grapple_radius))
-        plan = self.planner.plan(obs.tip, target, body)
+        plan = self.planner.plan(obs.tip, target, body, slew=self._slew_angle(obs))
         self._versions += 1
         return Leg(
             name=name,
@@ -315,6 +320,10 @@ class WorkCycle:
             version=self._versions,
             phase=_phase(plan.points, 0.0),
         )
+
+    def _slew_angle(self, obs: Observation) -> float | None:
+        """The slew joint's angle, for planning around a slewing crane's column."""
+        return None if self._slew_joint is None else float(obs.q[self._slew_joint])
 
     def _progress(self, obs: Observation, t: float, dt: float, speed: float) -> list[Event]:
         leg = self._leg

@@ -116,6 +116,10 @@ class ForwarderGeometry:
     stake_height: float = 1.7
     gate_x: float = -1.05
     gate_height: float = 1.9
+    # Smallest radius around the slewing axis an automated move swings the tip at: folded
+    # at its limits the crane reaches in to about 1.7 m at carrying height (boom 1.32,
+    # arm −2.64 rad in a dry run), and the IK crawls near those limits.
+    swing_radius: float = 2.5
     # --- logs --------------------------------------------------------------------------
     log_density: float = 900.0  # kg/m³, fresh conifer
 

@@ -28,6 +28,7 @@ from sims.base import (
     Observation,
     PidGains,
     Scene,
+    SlewColumn,
     SystemSpec,
 )
 from sims.forwarder.geometry import ForwarderGeometry
@@ -417,12 +418,22 @@ class Forwarder830:
             center=(base[0], base[1], top / 2),
             half_size=(reach, reach, top / 2),
         )
+        base_rot = d.xmat[self._crane_base].reshape(3, 3)
+        slew = SlewColumn(
+            center=(float(base[0]), float(base[1])),
+            radius=g.swing_radius,
+            joint="slew",
+            lower=g.slew_range[0],
+            upper=g.slew_range[1],
+            heading=math.atan2(base_rot[1, 0], base_rot[0, 0]),
+        )
         return Scene(
             regions=(bunk, ground),
             obstacles=tuple(obstacles),
             workspace=workspace,
             log_length=tuple(s.length for s in self.scenario.logs),
             log_radius=tuple(s.radius for s in self.scenario.logs),
+            slew=slew,
         )
 
     # --- extras the kinematics and tasks use ------------------------------------------

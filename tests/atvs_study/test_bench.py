@@ -34,7 +34,6 @@ def test_drift_is_the_slope_of_wall_minus_sim_per_minute():
     wall[0] -= 0.02
     assert abs(drift_per_minute(sim, wall)) < 5e-5  # 0.05 ms per minute
     assert math.isnan(drift_per_minute([1.0], [1.0]))
-    assert math.isnan(drift_per_minute([0.0, 0.5], [0.0, 0.5]))  # one window only
 
 
 def test_drift_ignores_late_bursts_that_are_caught_up_but_not_an_accumulating_error():

@@ -1,5 +1,7 @@
 """`trajectory` (alg. 3): after the operator's push the deviation from the path decays."""
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
@@ -21,9 +23,14 @@ def test_deviation_decays_after_a_push(name, interaction):
     system = make_system(name)
     arb = arbiter_for(system, "trajectory", control="tip", interaction=interaction)
 
-    def script(view, t, op):  # a sideways push (world x) for 0.8 s
-        a = axes(right_x=0.8) if 0.5 <= t < 1.3 else axes()
-        return OperatorInput(a, buttons())
+    def script(view, t, op):
+        # a sideways push (world x) for 0.8 s, away from where the path turns after its
+        # climb: a push the way the path goes next is a corner the carrot rightly cuts
+        if not 0.5 <= t < 1.3:
+            return OperatorInput(axes(), buttons())
+        pts = arb.task.leg.plan.points
+        dx = next((b[0] - a[0] for a, b in pairwise(pts) if abs(b[0] - a[0]) > 1e-6), -1.0)
+        return OperatorInput(axes(right_x=-0.8 * np.sign(dx)), buttons())
 
     recs = run(system, arb, Scripted(script), 4.0, until=lambda r: r.cmd.closest is None)
     recs = recs[1:-1]  # while the first leg runs

@@ -1,10 +1,12 @@
 """The motion planner: collision-free polylines with the stated clearance, on both scenes."""
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
 from atvs_study.control.planner import Carried, Planner, PlannerConfig, box_distance, box_push
-from sims.base import Box, Scene
+from sims.base import Box, Scene, SlewColumn
 from tests.atvs_study.modes_support import SYSTEMS, make_system
 
 
@@ -152,3 +154,111 @@ def test_box_push_points_away():
     d, n = box_push(np.array([0.0, 0.0, 0.9]), box)
     assert d == 0.0
     np.testing.assert_allclose(n, [0, 0, 1])
+
+
+# -- a slewing crane's column ------------------------------------------------------------
+COLUMN = SlewColumn(
+    center=(0.0, 0.0), radius=2.5, joint="slew", lower=-np.radians(190), upper=np.radians(190)
+)
+OPEN_WS = Box(name="ws", center=(0.0, 0.0, 4.0), half_size=(10.0, 10.0, 4.0))
+
+
+def column_scene(*obstacles: Box) -> Scene:
+    return Scene(regions=(), obstacles=obstacles, workspace=OPEN_WS, slew=COLUMN)
+
+
+def polar(deg: float, r: float, z: float) -> np.ndarray:
+    a = np.radians(deg)
+    return np.array([r * np.cos(a), r * np.sin(a), z])
+
+
+def slew_angles(path: np.ndarray, start: float) -> np.ndarray:
+    """The slew angle along the path's way points, unwrapped from ``start`` (rad)."""
+    return start + np.unwrap(np.arctan2(path[:, 1], path[:, 0]) - start)
+
+
+def xy_distance_to_axis(a: np.ndarray, b: np.ndarray) -> float:
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    return float(np.hypot(*(a[:2] + t * (b[:2] - a[:2])).T).min())
+
+
+def test_a_move_the_slew_range_forbids_straight_swings_the_other_way_round():
+    # from slew 90° to a log at −120° (= 240°): the straight line passes 180° and would
+    # need 240° of a ±190° slew; the crane has to swing through the front instead
+    planner = Planner(column_scene())
+    start, goal = polar(90, 5.0, 4.0), polar(-120, 4.4, 4.0)
+    assert planner.plan(start, goal).kind == "straight"  # without the slew angle: as before
+    path = planner.plan(start, goal, slew=np.pi / 2).points
+    q = slew_angles(path, np.pi / 2)
+    assert np.all(np.diff(q) <= 1e-9), "the slew turns one way only"
+    assert q[-1] == pytest.approx(np.radians(-120), abs=1e-9)
+    assert np.all(np.abs(q) <= np.radians(190) + 1e-9)
+    # way points no more than 5° apart and the radius blended from end to end
+    assert np.degrees(np.abs(np.diff(q))).max() <= 5.0 + 1e-6
+    r = np.hypot(path[:, 0], path[:, 1])
+    assert r.min() >= 4.4 - 1e-9 and r.max() <= 5.0 + 1e-9
+    assert all(xy_distance_to_axis(a, b) >= 2.5 for a, b in pairwise(path))
+
+
+def test_a_move_that_would_pass_inside_the_column_radius_keeps_out_of_it():
+    planner = Planner(column_scene())
+    start, goal = polar(90, 5.0, 4.0), polar(-60, 4.0, 4.0)
+    assert xy_distance_to_axis(start, goal) < 2.0  # the straight line cuts past the axis
+    path = planner.plan(start, goal, slew=np.pi / 2).points
+    assert all(xy_distance_to_axis(a, b) >= 2.5 - 1e-9 for a, b in pairwise(path))
+    q = slew_angles(path, np.pi / 2)
+    assert np.all(np.diff(q) <= 1e-9) and q[-1] == pytest.approx(np.radians(-60))
+
+
+def test_a_move_the_crane_can_make_straight_stays_straight():
+    planner = Planner(column_scene())
+    start, goal = polar(90, 5.0, 4.0), polar(150, 5.0, 4.0)
+    plan = planner.plan(start, goal, slew=np.pi / 2)
+    assert plan.kind == "straight" and len(plan.points) == 2
+
+
+def test_the_slew_range_overlap_behind_the_machine_is_read_from_the_slew_angle():
+    # 185° and −175° point the same way; which one the crane is at decides the way round
+    planner = Planner(column_scene())
+    start, goal = polar(185, 5.0, 4.0), polar(100, 5.0, 4.0)
+    q_long = slew_angles(planner.plan(start, goal, slew=np.radians(-175)).points, -np.radians(175))
+    q_short = slew_angles(planner.plan(start, goal, slew=np.radians(185)).points, np.radians(185))
+    assert np.degrees(q_long[-1]) == pytest.approx(100, abs=1e-6)
+    assert np.all(np.diff(q_long) >= -1e-9) and np.degrees(q_long).max() <= 100 + 1e-6
+    assert np.degrees(np.ptp(q_long)) == pytest.approx(275, abs=1e-6)  # −175° → 100°
+    assert np.degrees(np.ptp(q_short)) == pytest.approx(85, abs=1e-6)  # 185° → 100°
+
+
+def test_an_arc_through_an_obstacle_is_not_taken():
+    # a wall across the front: the swing through the front would hit it, so the move
+    # stays as planned (the tracker and the crane's limits decide what happens)
+    wall = Box(name="wall", center=(5.0, 0.0, 4.0), half_size=(0.2, 1.0, 4.0))
+    planner = Planner(column_scene(wall))
+    start, goal = polar(90, 5.0, 4.0), polar(-120, 4.4, 4.0)
+    plan = planner.plan(start, goal, slew=np.pi / 2)
+    assert len(plan.points) == 2
+
+
+def test_the_forwarder_scene_has_its_column_and_the_work_cycle_plans_around_it():
+    from atvs_study.goal import TaskGoal
+    from atvs_study.tasks.cycle import WorkCycle
+
+    system = make_system("forwarder830-v1")
+    scene = system.scene()
+    base, _ = system.crane_base_pose()
+    assert scene.slew is not None and scene.slew.joint == "slew"
+    assert scene.slew.center == pytest.approx(tuple(base[:2]))
+    assert (scene.slew.lower, scene.slew.upper) == system.geometry.slew_range
+    cycle = WorkCycle(system.spec, scene, TaskGoal(source="ground", target="bunk"))
+    obs = system.read()
+    leg = cycle._make_leg("to_pick", obs)
+    assert leg is not None
+    q0 = float(obs.q[system.spec.index("slew")])
+    path = leg.plan.points - np.array([*base[:2], 0.0])
+    assert all(
+        xy_distance_to_axis(a, b) >= scene.slew.radius - 1e-6
+        for a, b in pairwise(path)
+        if np.hypot(*(b[:2] - a[:2])) > 0.1
+    )
+    q = slew_angles(path, q0)
+    assert np.all(np.abs(q) <= np.radians(190) + 1e-9)
