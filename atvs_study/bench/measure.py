@@ -24,10 +24,11 @@ def drift_per_minute(
 
     The least-squares slope (times 60) of the median ``wall − sim`` of each ``window`` of
     simulated time (a tenth of the run if shorter). A clock whose error accumulates
-    shows up here; a constant offset does not, and neither does a burst of late steps that is caught up again: on a shared
-    machine the host freezes the process for tens of milliseconds now and then (the
-    bench's ``host_pauses``), and a plain least-squares fit through every step tilts
-    with wherever such bursts happened to fall. Positive when the loop falls behind.
+    shows up here; a constant offset does not, and neither does a burst of late steps
+    that is caught up again: on a shared machine the host freezes the process for tens
+    of milliseconds now and then (the bench's ``host_pauses``), and a plain least-squares
+    fit through every step tilts with wherever such bursts happened to fall. Positive
+    when the loop falls behind.
     NaN with fewer than two distinct times.
     """
     s, w = np.asarray(sim_t, dtype=float), np.asarray(wall_t, dtype=float)

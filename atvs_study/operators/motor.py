@@ -35,6 +35,14 @@ Parameters and where their default ranges come from
     intermittent-control account of human control (Gawthrop, Loram, Lakie & Gollee 2011,
     "Intermittent control: a computational theory of human control", Biol. Cybern.
     104:31–51; open-loop intervals ≈ 0.2–0.5 s).
+``decision_interval`` (default 0.05 s)
+    How often the operator takes in the (delayed) view and revises its decision; the
+    hand (lag, tremor, compliance to guidance forces) works at every control step in
+    between. A person does not re-decide at 100 Hz: the Model Human Processor's
+    perceptual and cognitive cycles are ≈ 100 ms (50–200) and ≈ 70 ms (25–170) (Card,
+    Moran & Newell 1983, "The Psychology of Human-Computer Interaction", Erlbaum, ch. 2).
+    50 ms lies inside both ranges and well inside the refractory interval, so it only
+    sets when a submovement or a press can start, not how often.
 ``stiffness`` (normalised, default 2.0)
     The hand on a force-feedback stick is a compliant element: a guidance force F
     (−1..1 of the device range) moves the stick by F/stiffness off the operator's intent
@@ -88,6 +96,7 @@ class OperatorParams:
     noise: float = 0.12
     tremor: float = 0.02
     refractory: float = 0.3
+    decision_interval: float = 0.05
     dead_zone: float = 0.03
     rt_mu: float = 0.19
     rt_sigma: float = 0.025
@@ -103,7 +112,15 @@ class OperatorParams:
     learning_floor: float = 0.7
 
     def __post_init__(self) -> None:
-        positive = ("lag", "gain", "refractory", "stiffness", "anticipation", "stall_time")
+        positive = (
+            "lag",
+            "gain",
+            "refractory",
+            "decision_interval",
+            "stiffness",
+            "anticipation",
+            "stall_time",
+        )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"OperatorParams.{name} must be > 0, got {getattr(self, name)}")

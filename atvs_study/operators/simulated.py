@@ -1,6 +1,7 @@
 """A simulated operator: a person at the sticks, not a perfect controller.
 
-Data flow per control step (``act``)::
+Data flow per control step (``act``); the percept, the decision and the submovement are
+revised every ``decision_interval`` (50 ms), the hand runs at every step::
 
     view ──► perception buffer ──(delay τ)──► percept (delayed view + velocities)
                                                  │
@@ -133,6 +134,8 @@ class SimulatedOperator:
         self._seen_vel = np.zeros(3)  # tip velocity as the eye judges it (MOTION_SMOOTHING)
         self._phase = ""
         self._started = False
+        self._next_decision = -math.inf  # when the view is next taken in
+        self._wanted: frozenset[str] = frozenset()  # the buttons of the last decision
         self.onsets: list[float] = []
         self.interventions: list[tuple[float, Hazard]] = []
         # static things, once: obstacle boxes, log lengths, indices, the lag factor
@@ -288,8 +291,11 @@ class SimulatedOperator:
         dt = 0.0 if self._t_prev is None else max(0.0, t - self._t_prev)
         self._t_prev = t
         self._views.append(view)
-        p = self._perceive(t)
-        wanted: frozenset[str] = frozenset()
+        p = None
+        if t >= self._next_decision - 1e-9:
+            self._next_decision = t + prm.decision_interval
+            p = self._perceive(t)
+            self._wanted = frozenset()
         if p is not None:
             d = self.task.decide(p)
             if self.role is Role.SUPERVISE:
@@ -305,7 +311,7 @@ class SimulatedOperator:
                     self._pulse_start(t)  # hand the next leg back to the automation
                 d = self._supervise(p, d, t)
             self._phase = d.phase
-            wanted = d.buttons
+            self._wanted = d.buttons
             # intermittent correction: only after the refractory interval, and only when
             # the plan is off by more than the dead zone (the intent's stick positions,
             # an IK solve, are only worked out when a correction may start)
@@ -330,7 +336,7 @@ class SimulatedOperator:
         stick = self._stick
         stick[:] = self._hand
         stick[GUIDE_AXES] += np.asarray(guidance, dtype=float).reshape(4) / prm.stiffness
-        buttons = self._press(wanted, t)
+        buttons = self._press(self._wanted, t)
         return OperatorInput(np.minimum(np.maximum(stick, -1.0), 1.0), buttons)
 
 

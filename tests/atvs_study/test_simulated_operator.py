@@ -58,13 +58,27 @@ QUIET = {"noise": 0.0, "tremor": 0.0}
 
 @pytest.mark.parametrize("delay", [0.12, 0.2, 0.3])
 def test_first_stick_movement_follows_a_target_step_after_the_delay(delay):
-    params = OperatorParams(delay=delay, **QUIET)
+    # deciding at every control step, the stick moves exactly one delay after the step
+    params = OperatorParams(delay=delay, decision_interval=DT, **QUIET)
     step_at = 1.0
     op = point_operator(params, lambda t: np.array([0.5 if t >= step_at else 0.0, 0.0, 0.0]))
     times, sticks = run_point(op, 2.0)
     first = times[np.flatnonzero(np.abs(sticks) > 1e-12)[0]]
     assert first - step_at == pytest.approx(delay, abs=DT + 1e-9)
     assert np.all(sticks[times < step_at + delay - DT] == 0.0)
+
+
+@pytest.mark.parametrize("interval", [0.05, 0.1])
+def test_deciding_every_interval_adds_at_most_one_interval_to_the_delay(interval):
+    params = OperatorParams(delay=0.2, decision_interval=interval, **QUIET)
+    step_at = 1.003  # between two decisions
+    op = point_operator(params, lambda t: np.array([0.5 if t >= step_at else 0.0, 0.0, 0.0]))
+    times, sticks = run_point(op, 2.0)
+    first = times[np.flatnonzero(np.abs(sticks) > 1e-12)[0]]
+    assert 0.2 - 1e-9 <= first - step_at <= 0.2 + interval + DT + 1e-9
+    # and the onsets fall on the decision grid
+    onsets = np.array(op.onsets)
+    assert np.allclose(np.round(onsets / interval) * interval, onsets, atol=1e-9)
 
 
 def test_stick_rises_with_the_neuromuscular_lag():
