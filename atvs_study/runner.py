@@ -224,8 +224,10 @@ def run_trial(
         attempt=attempt,
         system=system,
     )
-    operator = operator_factory(ctx)
+    # reset first: the operator takes the scene and its stick layout from the system, and
+    # a machine left rocked or moved by the trial before must not leak into this one
     first = system.reset(scenario=scenario, seed=trial.seed)
+    operator = operator_factory(ctx)
     arbiter = arbiter_factory(system, condition, protocol.task.goal, trial.seed)
     header = {
         **trial_header(store, trial),

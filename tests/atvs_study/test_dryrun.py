@@ -327,6 +327,84 @@ def test_killed_dry_run_refuses_without_resume_and_resumes_to_the_same_data(refe
     assert_same_study(study, target, resumed=True)
 
 
+FORWARDER_PROTOCOL = """\
+schema = 1
+
+[study]
+id = "forwarder-left-over"
+title = "A trial after another"
+seed = 77
+
+[system]
+name = "forwarder830-v1"
+
+[rates]
+control = 100
+physics = 500
+frame = 20
+
+[task]
+source = "ground"
+target = "bunk"
+logs = 1
+time_limit = 2.0
+
+[design]
+practice_trials = 0
+measured_trials = 1
+
+[[conditions]]
+id = "manual"
+mode = "manual"
+label = "Manual"
+"""
+
+
+def test_a_trial_does_not_depend_on_where_the_trial_before_left_the_machine(tmp_path):
+    # The simulated operator reads the scene and its stick layout (the crane's column)
+    # off the system; a forwarder rocked by the trial before stands a few mm elsewhere
+    # until the trial resets it. The same trial on a fresh and on a used machine must
+    # record the same data, or a resumed session would not repeat an uninterrupted one.
+    import sims
+    from atvs_study.clock import AsFastClock
+    from atvs_study.dryrun import operator_factory
+    from atvs_study.operators.population import draw_population
+    from atvs_study.protocol import load_protocol
+    from atvs_study.runner import run_session
+
+    path = tmp_path / "forwarder.toml"
+    path.write_text(FORWARDER_PROTOCOL)
+    protocol = load_protocol(path)
+    person = draw_population(1, 5)[0]
+
+    def session(system, out):
+        run_session(
+            protocol,
+            "S01",
+            out=out,
+            operator_factory=operator_factory(person, protocol.task.goal),
+            clock=AsFastClock(),
+            system_factory=lambda _name: system,
+            interactive=False,
+        )
+        return trial_folders(out / "forwarder-left-over")
+
+    used = sims.make("forwarder830-v1")
+    used.reset(seed=1)
+    u = np.zeros(len(used.spec.joints))
+    u[used.spec.index("slew")], u[used.spec.index("boom")] = 0.8, -0.6
+    for _ in range(150):  # swing the loaded crane: the machine rocks on its tyres
+        used.actuate(u)
+        used.step(0.01, 5)
+    base_before, _ = used.crane_base_pose()
+    fresh = session(sims.make("forwarder830-v1"), tmp_path / "fresh")
+    again = session(used, tmp_path / "used")
+    base_fresh, _ = sims.make("forwarder830-v1").crane_base_pose()
+    assert np.abs(base_before - base_fresh).max() > 1e-4  # the used machine had moved
+    assert len(fresh) == len(again) == 1
+    assert_same_trial_data(fresh[0], again[0])
+
+
 def test_rerun_flag_writes_every_trials_recording(reference, tmp_path, capsys):
     from atvs_study.cli import main
 
