@@ -182,6 +182,9 @@ class WorkCycle:
                 self._delivered.add(i)
                 events.append(Event(t=t, kind="delivered", detail=f"log{i}", value=float(i)))
         state = self._state
+        if state == "no_log" and self._choose_log(obs) >= 0:  # one came to lie where it can
+            events += self._enter("to_pick", obs, t)  # be fetched (`_choose_log`)
+            state = self._state
         if state in LEGS and self._leg is not None:
             events += self._progress(obs, t, dt, speed)
         elif state == "grab":
@@ -383,15 +386,19 @@ class WorkCycle:
         return self._claws_still(obs) and obs.claw_opening < self.config.grab_open
 
     def _choose_log(self, obs: Observation) -> int:
-        best, best_d = -1, np.inf
+        """The log to fetch next: the one in the source nearest the tip; when the source
+        is empty, the nearest log outside the target (set down beside it or perched on a
+        pole): an operator picks such a log up again rather than stop. -1: none."""
+        best, best_d, best_in_source = -1, np.inf, False
         for i, p in enumerate(obs.log_pos):
-            if i in self._delivered or i in obs.held:
+            if i in self._delivered or i in obs.held or self.target.contains(p, margin=0.0):
                 continue
-            if not self.source.contains(p, margin=0.05) or self.target.contains(p, margin=0.0):
+            in_source = self.source.contains(p, margin=0.05)
+            if best_in_source and not in_source:
                 continue
             d = float(np.linalg.norm(p - obs.tip))
-            if d < best_d:
-                best, best_d = i, d
+            if (in_source and not best_in_source) or d < best_d:
+                best, best_d, best_in_source = i, d, in_source
         return best
 
     def _in_target(self, obs: Observation) -> list[int]:

@@ -125,3 +125,38 @@ def test_a_log_dropped_on_the_way_is_picked_up_again():
         if e.kind == "task_state" and e.detail.startswith("to_pick") and e.t > release
     )
     assert again - release == pytest.approx(arb.task.config.lift_check, abs=0.02)
+
+
+def _cycle_and_view(name: str = "loader2d-v1"):
+    from atvs_study.goal import TaskGoal
+    from atvs_study.tasks.cycle import WorkCycle
+
+    system = make_system(name)
+    obs = system.read()
+    cycle = WorkCycle(system.spec, system.scene(), TaskGoal(source="store_a", target="store_b"))
+    return cycle, obs, system.scene()
+
+
+def _with_logs(obs, *positions):
+    pos = np.array(positions, dtype=float)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(pos), 1))
+    return dataclasses.replace(obs, log_pos=pos, log_quat=quat, held=())
+
+
+def test_a_log_left_beside_the_target_is_fetched_when_the_source_is_empty():
+    # From a dry run: the automation set the log down on a pole top 4 cm above store B;
+    # with the source empty it chose no log and the trial waited for its time-out.
+    cycle, obs, scene = _cycle_and_view()
+    b, a = scene.region("store_b"), scene.region("store_a")
+    perched = np.array([b.center[0] + 0.17, 0.0, b.center[2] + b.half_size[2] + 0.04])
+    assert not b.contains(perched, margin=0.02) and not a.contains(perched, margin=0.05)
+    assert cycle._choose_log(_with_logs(obs, perched)) == 0
+    # a log still in the source comes first, even when the stray one is nearer the tip
+    in_source = np.array([a.center[0], 0.0, a.center[2]])
+    near_tip = obs.tip + np.array([0.3, 0.0, -0.5])
+    assert cycle._choose_log(_with_logs(obs, near_tip, in_source)) == 1
+    # and the cycle, started, goes to fetch the perched log instead of stopping
+    view = _with_logs(obs, perched)
+    cycle.update(view, 0.0)
+    cycle.start(view, 0.0)
+    assert cycle.state.startswith("to_pick")
