@@ -91,10 +91,12 @@ class WorkCycle:
         self.config = config or TaskConfig()
         self.source = scene.region(goal.source)
         self.target = scene.region(goal.target)
-        # the target box as floats, its half size grown by the 2 cm `_in_target` allows
+        # the target box as floats for `_in_target`: the trial monitor's rule (the centre
+        # inside, no margin), so the cycle does not call a log delivered that the trial
+        # does not count (a log on a pole top 2 cm above store B did, and nobody moved it)
         self._target_box = (
             tuple(float(c) for c in np.asarray(self.target.center, dtype=float)),
-            tuple(float(h) for h in np.asarray(self.target.half_size, dtype=float) + 0.02),
+            tuple(float(h) for h in np.asarray(self.target.half_size, dtype=float)),
         )
         self.planner = Planner(
             scene,
@@ -402,7 +404,7 @@ class WorkCycle:
         return best
 
     def _in_target(self, obs: Observation) -> list[int]:
-        # `Box.contains(p, margin=0.02)` on plain floats (the same operations), every period
+        # `Box.contains(p)` on plain floats (the same operations), every period
         (cx, cy, cz), (hx, hy, hz) = self._target_box
         held = obs.held
         return [

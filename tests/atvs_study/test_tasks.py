@@ -160,3 +160,19 @@ def test_a_log_left_beside_the_target_is_fetched_when_the_source_is_empty():
     cycle.update(view, 0.0)
     cycle.start(view, 0.0)
     assert cycle.state.startswith("to_pick")
+
+
+def test_the_cycle_counts_a_delivery_as_the_trial_monitor_does():
+    # the monitor counts a log whose centre lies inside the target; a log 1 cm above store
+    # B (on a pole top) is not delivered for either, so the cycle fetches it again
+    cycle, obs, scene = _cycle_and_view()
+    a, b = scene.region("store_a"), scene.region("store_b")
+    start = _with_logs(obs, np.array([a.center[0], 0.0, a.center[2]]))
+    cycle.update(start, 0.0)
+    cycle.start(start, 0.0)
+    on_top = np.array([b.center[0], 0.0, b.center[2] + b.half_size[2] + 0.01])
+    cycle.update(_with_logs(obs, on_top), 0.01)
+    assert cycle.delivered == 0 and not cycle.done
+    assert cycle._choose_log(_with_logs(obs, on_top)) == 0
+    cycle.update(_with_logs(obs, on_top - np.array([0.0, 0.0, 0.02])), 0.02)
+    assert cycle.delivered == 1 and cycle.done
