@@ -287,7 +287,9 @@ class PickAndPlace:
         pos = view.log_pos
         if not len(pos):
             return set()
-        away = np.abs(pos - self._t_center) > self._t_half + 0.05
+        # the trial monitor's rule: the centre inside the target (a log left on a pole top
+        # just above the store is not in it, and is fetched again)
+        away = np.abs(pos - self._t_center) > self._t_half
         inside = np.flatnonzero(~(away[:, 0] | away[:, 1] | away[:, 2])).tolist()
         return {i for i in inside if i not in view.held}
 

@@ -374,3 +374,22 @@ def test_forwarder_shared_mode_completes_with_the_operator_supervising():
     t, op = _forwarder_trial(params_for_skill(1.0), "trajectory")
     assert t is not None and t < FORWARDER_LIMIT
     assert op.role is Role.SUPERVISE
+
+
+def test_the_operator_sees_a_log_as_delivered_as_the_trial_monitor_does():
+    # a log left on a pole top 1 cm above store B is not delivered, for the monitor and so
+    # for the operator: it goes back for it instead of calling the trial done
+    import dataclasses
+
+    from atvs_study.operators.plan import PickAndPlace
+
+    system, _ = _loader_and_modes()
+    view = system.read()
+    scene = system.scene()
+    b = scene.region(GOAL.target)
+    task = PickAndPlace(scene, GOAL, OperatorParams(), TipStickLayout.for_system(system, {}))
+    top = np.array([b.center[0], 0.0, b.center[2] + b.half_size[2]])
+    quat = np.array([[1.0, 0.0, 0.0, 0.0]])
+    above = dataclasses.replace(view, log_pos=top[None] + [0, 0, 0.01], log_quat=quat, held=())
+    below = dataclasses.replace(view, log_pos=top[None] - [0, 0, 0.01], log_quat=quat, held=())
+    assert task._in_target(above) == set() and task._in_target(below) == {0}
