@@ -330,3 +330,25 @@ def test_grasp_lift_slew_release_puts_a_log_on_the_bunk(lean: bool) -> None:
     # the held sensor does not flicker while the claws squeeze the log: one carry is
     # one grasp and one release (the monitor's grasp counts rest on it)
     assert (drv.grasps, drv.releases) == (1, 1)
+
+
+def test_a_log_set_rolling_on_the_ground_comes_to_rest() -> None:
+    # From the dry runs: a log the grapple nudged on the ground rolled on at constant speed
+    # (30–114 m, far out of reach) — without rolling friction nothing slows a rolling log.
+    # Pushed across its axis at 1 m/s it must stop within a metre or so, as on forest soil.
+    system = Forwarder830()
+    system.reset(seed=0)
+    m, d = system.model, system.data
+    for _ in range(250):  # settle on the ground
+        mujoco.mj_step(m, d)
+    adr, body = system._log_vdof[0], system._logs[0]
+    axis = d.xmat[body].reshape(3, 3)[:, 0]
+    across = np.cross([0.0, 0.0, 1.0], axis)
+    across /= np.linalg.norm(across)
+    d.qvel[adr : adr + 3] = across  # 1 m/s, sideways
+    start = d.xpos[body].copy()
+    for _ in range(round(5.0 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    travelled = float(np.linalg.norm((d.xpos[body] - start)[:2]))
+    assert 0.05 < travelled < 1.0, travelled
+    assert np.linalg.norm(d.qvel[adr : adr + 3]) < 0.01

@@ -14,7 +14,7 @@
       <default class="wheel">
         <geom type="cylinder" size="0.65 0.3" zaxis="0 1 0"
           contype="2" conaffinity="17" friction="1.0 0.01 0.001"
-          rgba="0.12 0.12 0.12 1"/>
+          priority="1" rgba="0.12 0.12 0.12 1"/>
         <joint type="hinge" axis="0 1 0" damping="500" armature="5"/>
       </default>
       <default class="bogie">

@@ -17,7 +17,7 @@
   <worldbody>
     <light pos="0 0 15" dir="0 0 -1" directional="true"/>
     <geom name="ground" type="plane" size="0 0 0.05" material="groundplane" contype="1"
-      conaffinity="30" friction="0.8 0.01 0.001"/>
+      conaffinity="30" condim="6" friction="0.8 0.01 0.02"/>
     <body name="log0" pos="-1 5.5 0.14">
       <freejoint name="log0"/>
       <geom name="log0" type="capsule" fromto="-1.66 0 0 1.66 0 0" size="0.14" density="900" contype="16" conaffinity="31" friction="0.9 0.02 0.002" solref="0.01 1" rgba="0.55 0.4 0.25 1"/>
