@@ -226,7 +226,7 @@ class Planner:
                 continue
             th_a = _angle(a[:2] - centre) - col.heading
             th_b = _angle(b[:2] - centre) - col.heading
-            q_b = _slew_target(th_b, q, col.lower, col.upper)
+            q_b = self._slew_toward(b, q)
             sweep = q_b - q
             straight = _wrap(th_b - th_a)
             near = _xy_distance(centre, a, b) < col.radius
@@ -253,12 +253,18 @@ class Planner:
         """The slew angle at the end of ``pts`` when the crane starts at ``slew``."""
         col = self.scene.slew
         assert col is not None
-        centre = np.array(col.center)
         q = slew
         for b in pts[1:]:
-            if float(np.hypot(*(b[:2] - centre))) > 1e-6:
-                q = _slew_target(_angle(b[:2] - centre) - col.heading, q, col.lower, col.upper)
+            if float(np.hypot(b[0] - col.center[0], b[1] - col.center[1])) > 1e-6:
+                q = self._slew_toward(b, q)
         return q
+
+    def _slew_toward(self, p: np.ndarray, q: float) -> float:
+        """The slew angle pointing at ``p`` nearest ``q`` within the slew range."""
+        col = self.scene.slew
+        assert col is not None
+        theta = _angle(p[:2] - np.array(col.center)) - col.heading
+        return _slew_target(theta, q, col.lower, col.upper)
 
     def _make(self, pts: np.ndarray, kind: str, ok: bool) -> Plan:
         pts = _simplify(pts)

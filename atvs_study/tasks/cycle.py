@@ -391,17 +391,18 @@ class WorkCycle:
         """The log to fetch next: the one in the source nearest the tip; when the source
         is empty, the nearest log outside the target (set down beside it or perched on a
         pole): an operator picks such a log up again rather than stop. -1: none."""
-        best, best_d, best_in_source = -1, np.inf, False
-        for i, p in enumerate(obs.log_pos):
-            if i in self._delivered or i in obs.held or self.target.contains(p, margin=0.0):
-                continue
-            in_source = self.source.contains(p, margin=0.05)
-            if best_in_source and not in_source:
-                continue
-            d = float(np.linalg.norm(p - obs.tip))
-            if (in_source and not best_in_source) or d < best_d:
-                best, best_d, best_in_source = i, d, in_source
-        return best
+        pos = obs.log_pos
+        free = [
+            i
+            for i, p in enumerate(pos)
+            if i not in self._delivered
+            and i not in obs.held
+            and not self.target.contains(p, margin=0.0)
+        ]
+        pool = [i for i in free if self.source.contains(pos[i], margin=0.05)] or free
+        if not pool:
+            return -1
+        return min(pool, key=lambda i: float(np.linalg.norm(pos[i] - obs.tip)))
 
     def _in_target(self, obs: Observation) -> list[int]:
         # `Box.contains(p)` on plain floats (the same operations), every period
