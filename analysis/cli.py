@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from analysis.errorrates import DEFAULT_SIMULATIONS
 from analysis.load import DataError
 
 
@@ -23,7 +24,63 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap CIs (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--protocol",
+        type=Path,
+        help="protocol whose [analysis] table to use (default: the copy in each session)",
+    )
+    p.add_argument(
+        "--plan",
+        action="store_true",
+        help="print the analysis plan as text (for a pre-registration) and stop; no data read "
+        "but the protocol",
+    )
+    p.add_argument(
+        "--check-error-rates",
+        type=int,
+        nargs="?",
+        const=DEFAULT_SIMULATIONS,
+        default=0,
+        metavar="N",
+        help="simulate N studies of the data's design (default "
+        f"{DEFAULT_SIMULATIONS}) with no effect and at the observed effect, and report the "
+        "primary tests' false-positive rate and power",
+    )
     return p
+
+
+def _fail(message: str) -> int:
+    print(f"atvs analyze: {message}", file=sys.stderr)
+    return 2
+
+
+def print_plan(data_dir: Path, protocol: Path | None) -> int:
+    """``--plan``: the declared analysis of the protocol (or of the data's protocol copy)."""
+    import tomllib
+
+    from analysis.layout import PROTOCOL_COPY, SESSION_FILE
+    from analysis.plan import PlanError, describe, modes_of_protocol, plan_from_table
+
+    if protocol is None:
+        if data_dir.is_file() and data_dir.suffix == ".toml":
+            protocol = data_dir
+        else:
+            found = sorted(p.parent / PROTOCOL_COPY for p in data_dir.rglob(SESSION_FILE))
+            protocol = next((p for p in found if p.is_file()), None)
+            if protocol is None:
+                return _fail(f"{data_dir}: no protocol found; pass --protocol FILE")
+    try:
+        raw = tomllib.loads(protocol.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        return _fail(f"{protocol}: cannot be read as a protocol ({exc})")
+    modes = modes_of_protocol(raw)
+    try:
+        plan = plan_from_table(raw.get("analysis"), modes=modes)
+    except PlanError as exc:
+        return _fail(f"{protocol}: {exc}")
+    study = raw.get("study", {}).get("id", "") if isinstance(raw.get("study"), dict) else ""
+    print(describe(plan, modes, study=str(study)))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,6 +90,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     data_dir: Path = args.data_dir
     out: Path = args.report
+    if args.plan:
+        return print_plan(data_dir, args.protocol)
+    if args.check_error_rates < 0:
+        return _fail(f"--check-error-rates {args.check_error_rates}: must be a positive count")
+    if args.protocol is not None and not args.protocol.is_file():
+        return _fail(f"{args.protocol}: no such protocol file; check --protocol")
     if out.resolve() == data_dir.resolve() or data_dir.resolve() in out.resolve().parents:
         print(
             f"atvs analyze: {out}: the report folder is inside the data folder {data_dir}; "
@@ -44,13 +107,31 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         index = make_report(
-            data_dir, out, seed=args.seed, progress=not args.no_progress and sys.stderr.isatty()
+            data_dir,
+            out,
+            seed=args.seed,
+            progress=not args.no_progress and sys.stderr.isatty(),
+            protocol=args.protocol,
+            error_rate_sims=args.check_error_rates,
         )
     except DataError as exc:
-        print(f"atvs analyze: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc))
+    rates = out / "error_rates.csv"
+    if rates.is_file():
+        _print_rates(rates)
     print(f"report: {index}")
     return 0
+
+
+def _print_rates(path: Path) -> None:
+    import pandas as pd
+
+    for r in pd.read_csv(path).itertuples(index=False):
+        print(
+            f"{r.study} {r.metric}: false-positive rate {r.false_positive_rate:.1%} per "
+            f"contrast (95 % MC {r.fp_ci_low:.1%}–{r.fp_ci_high:.1%}, nominal {r.alpha:.0%}), "
+            f"family-wise {r.familywise_rate:.1%}; {r.simulated_studies} simulated studies"
+        )
 
 
 if __name__ == "__main__":

@@ -69,6 +69,7 @@ TRIAL_COLUMNS = (
     "counterbalance",
     "outcome",
     "duration",
+    "time_limit",
     "has_trial_json",
     "samples",
     "has_events",

@@ -151,3 +151,47 @@ def authority_over_time(
     ax.legend(fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def completion_curves(data: pd.DataFrame, modes: Sequence[str], limit: float, path: Path) -> Path:
+    """Kaplan–Meier curves per mode: the share of trials not yet done over time.
+
+    ``data`` is completion time's long table (``time``, ``event``); a trial not done
+    within the limit is censored there, so a curve that stays up is a mode that times out.
+    """
+    from statsmodels.duration.survfunc import SurvfuncRight
+
+    colours = _colours(modes)
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    for mode in modes:
+        sub = data.loc[data["mode"] == mode]
+        if sub.empty:
+            continue
+        sf = SurvfuncRight(sub["time"].to_numpy(float), sub["event"].to_numpy(float))
+        t = np.concatenate([[0.0], sf.surv_times, [limit]])
+        s = np.concatenate([[1.0], sf.surv_prob, [sf.surv_prob[-1] if len(sf.surv_prob) else 1.0]])
+        ax.step(t, s, where="post", color=colours[mode], label=f"{mode} (n={len(sub)})")
+    if np.isfinite(limit):
+        ax.axvline(limit, color="0.5", ls=":", lw=1)
+    ax.set_xlabel("time in trial [s] (dotted: time limit)")
+    ax.set_ylabel("share of trials not yet done")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    ax.set_title("completion time: Kaplan–Meier per mode", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def estimates_by_mode(estimates: pd.DataFrame, metric: str, unit: str, path: Path) -> Path:
+    """Per-mode estimate with its 95 % CI (proportions, mean counts) as points and bars."""
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(estimates), 3.4))
+    x = np.arange(len(estimates))
+    est = estimates["estimate"].to_numpy(float)
+    low = est - estimates["ci_low"].to_numpy(float)
+    high = estimates["ci_high"].to_numpy(float) - est
+    ax.errorbar(x, est, yerr=np.vstack([low, high]), fmt="o", capsize=4, color="C0")
+    ax.set_xticks(x, list(estimates["mode"]))
+    ax.set_ylabel(f"{metric} [{unit}]")
+    ax.set_title(f"{metric}: mean over participants, 95 % CI", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,20 +1,22 @@
 """Within-participant comparison of shared-control modes, metric by metric.
 
-Two routes, both from kept libraries (no hand-written test statistics):
+Each metric is compared by the model of its kind (``analysis.models``; one sentence of
+each is in the report): a mixed model for continuous metrics, time to event with the
+time limit as censoring for completion time, GEE for success and counts. That model
+alone answers each declared contrast; the Wilcoxon signed-rank test on participant means
+is shown beside it as a robustness column, never as a second verdict.
 
-* parametric: a linear mixed model ``metric ~ mode + order_position`` with a random
-  intercept per participant (statsmodels ``MixedLM``, REML), a Wald test of the mode
-  terms, and every pairwise mode contrast as a Wald z test, Holm-corrected;
-* non-parametric: on each participant's mean per mode, the Friedman test, then every pair
-  by the Wilcoxon signed-rank test, Holm-corrected (scipy, statsmodels ``multipletests``).
+Which contrasts are confirmatory is declared in the protocol (``analysis.plan``): Holm's
+correction runs over the primary family (every contrast of every primary metric) across
+metrics (``contrast_table``); everything else is labelled exploratory.
 
-Effect sizes per pair: the mean paired difference and Cohen's d_z with bootstrap 95 %
-confidence intervals (seeded, so a report is reproducible), and the matched-pairs
-rank-biserial correlation (Kerby 2014, "The simple difference formula", Comprehensive
-Psychology 3:11.IT.3.1). The order check uses the order positions of session.json.
+Effect sizes per pair: the model's estimate in the metric's unit with its CI, Cohen's
+d_z of participant means with a bootstrap 95 % CI (seeded, so a report is reproducible),
+and the matched-pairs rank-biserial correlation (Kerby 2014, "The simple difference
+formula", Comprehensive Psychology 3:11.IT.3.1).
 
-A test that the data cannot support (too few participants, one mode, no variation) is
-not run; the comparison carries a note saying why instead of a meaningless p.
+A test the data cannot support (too few participants, one mode, no variation) is not
+run; the comparison carries a note saying why instead of a meaningless p.
 """
 
 from __future__ import annotations
@@ -27,10 +29,12 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import statsmodels.formula.api as smf
 from scipy import stats as sps
-from statsmodels.regression.mixed_linear_model import MixedLMResults
 from statsmodels.stats.multitest import multipletests
+
+from analysis.catalogue import ALL_METRICS, Metric
+from analysis.models import MODE, ORDER, REPETITION, SUBJECT, ModelFit, cox_contrasts, fit_model
+from analysis.plan import AnalysisPlan
 
 # A random intercept needs several participants to be estimated at all; with fewer
 # than 3 the between-participant variance is a guess.
@@ -38,152 +42,41 @@ MIN_PARTICIPANTS = 3
 # With n pairs the smallest two-sided exact Wilcoxon p is 2/2**n: 0.0625 at n = 5, so
 # fewer than 6 pairs can never reach 0.05.
 MIN_PAIRS_WILCOXON = 6
-BOOTSTRAP_RESAMPLES = 4999
+BOOTSTRAP_RESAMPLES = 1999
 ALPHA = 0.05
 
-SUBJECT, MODE, ORDER = "participant", "mode", "order_position"
+# Outcomes that are results of the task (kept); an aborted trial is an exclusion.
+TASK_OUTCOMES = ("success", "timeout", "failed")
 
 
 @dataclass
 class Comparison:
-    """Everything computed for one metric. Tables are ``None`` when a test was not run."""
+    """Everything computed for one metric. ``fit`` is ``None`` when no test was run."""
 
-    metric: str
+    metric: Metric
     modes: list[str]
+    pairs: list[tuple[str, str]]
     n_participants: int
     n_trials: int
     n_excluded: int
     n_missing: int
     descriptives: pd.DataFrame
-    lmm_omnibus: dict[str, float] | None = None
-    lmm_pairs: pd.DataFrame | None = None
-    order_effect: dict[str, float] | None = None
-    friedman: dict[str, float] | None = None
-    wilcoxon_pairs: pd.DataFrame | None = None
-    n_complete: int = 0
+    fit: ModelFit | None = None
+    robustness: pd.DataFrame | None = None
+    cox: pd.DataFrame | None = None
+    by_group: pd.DataFrame | None = None
+    no_success: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
 
-# --- model fitting ---------------------------------------------------------------------
-
-
-def fit_mixed(
-    data: pd.DataFrame, formula: str, group: str, *, reml: bool = True
-) -> tuple[MixedLMResults, list[str]]:
-    """Fit a random-intercept linear mixed model; returns the result and any warnings.
-
-    Convergence and boundary warnings are returned as text rather than raised, so they
-    reach the report next to the numbers they qualify.
-    """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        model = smf.mixedlm(formula, data, groups=data[group])
-        result = model.fit(reml=reml)
-    # "Retrying with another optimizer" is progress chatter, not a caveat on the result.
-    messages = sorted(
-        {f"{w.category.__name__}: {w.message}" for w in caught if "Retrying" not in str(w.message)}
-    )
-    return result, messages
-
-
-def holm(pvalues: Sequence[float]) -> np.ndarray:
+def holm(pvalues: Sequence[float], alpha: float = ALPHA) -> np.ndarray:
     """Holm (1979) step-down adjusted p-values, NaNs passed through."""
     p = np.asarray(pvalues, dtype=float)
     out = np.full(p.shape, np.nan)
     ok = np.isfinite(p)
     if ok.any():
-        out[ok] = multipletests(p[ok], alpha=ALPHA, method="holm")[1]
+        out[ok] = multipletests(p[ok], alpha=alpha, method="holm")[1]
     return out
-
-
-def _mode_term(mode: str, reference: str) -> str:
-    return f"C({MODE}, Treatment(reference={reference!r}))[T.{mode}]"
-
-
-def lmm_modes(
-    data: pd.DataFrame, modes: Sequence[str]
-) -> tuple[dict[str, float], pd.DataFrame, dict[str, float], list[str]]:
-    """Mixed model ``y ~ mode + order_position + (1 | participant)`` on trial rows.
-
-    ``data`` has columns ``y``, ``mode``, ``order_position``, ``participant``. Returns the
-    omnibus Wald test of the mode terms, the Holm-corrected pairwise contrasts, the
-    order-position slope and the fit warnings.
-    """
-    reference = modes[0]
-    formula = f"y ~ C({MODE}, Treatment(reference={reference!r})) + {ORDER}"
-    result, notes = fit_mixed(data, formula, SUBJECT)
-    names = list(result.params.index)
-
-    def contrast(weights: dict[str, float]) -> np.ndarray:
-        row = np.zeros(len(names))
-        for name, w in weights.items():
-            row[names.index(name)] = w
-        return row
-
-    def weights_of(mode: str) -> dict[str, float]:
-        return {} if mode == reference else {_mode_term(mode, reference): 1.0}
-
-    rows = []
-    for a, b in itertools.combinations(modes, 2):
-        w = weights_of(b)
-        for k, v in weights_of(a).items():
-            w[k] = w.get(k, 0.0) - v
-        res = result.t_test(contrast(w)[: result.k_fe][None, :])
-        low, high = np.asarray(res.conf_int(alpha=ALPHA)).ravel()
-        rows.append(
-            {
-                "a": a,
-                "b": b,
-                "estimate": float(np.ravel(res.effect)[0]),  # mean of b minus mean of a
-                "se": float(np.ravel(res.sd)[0]),
-                "z": float(np.ravel(res.tvalue)[0]),
-                "p": float(np.ravel(res.pvalue)[0]),
-                "ci_low": float(low),
-                "ci_high": float(high),
-            }
-        )
-    pairs = pd.DataFrame(rows)
-    pairs["p_holm"] = holm(pairs["p"])
-    terms = [_mode_term(m, reference) for m in modes[1:]]
-    wald = result.wald_test(np.vstack([contrast({t: 1.0}) for t in terms]), scalar=True)
-    omnibus = {
-        "chi2": float(np.squeeze(wald.statistic)),
-        "df": float(len(terms)),
-        "p": float(np.squeeze(wald.pvalue)),
-    }
-    order = {
-        "slope": float(result.fe_params[ORDER]),
-        "se": float(result.bse_fe[ORDER]),
-        "p": float(result.pvalues[ORDER]),
-    }
-    return omnibus, pairs, order, notes
-
-
-def order_positions_test(data: pd.DataFrame) -> tuple[dict[str, float], list[str]]:
-    """Carry-over check: do order positions differ beyond the modes they hold?
-
-    Fits ``y ~ mode + C(order_position)`` and Wald-tests the position terms jointly. In a
-    counterbalanced design mode and position are not confounded, so a position effect here
-    is learning, fatigue or carry-over, not a mode effect.
-    """
-    positions = sorted(data[ORDER].unique())
-    formula = f"y ~ C({MODE}) + C({ORDER})"
-    result, notes = fit_mixed(data, formula, SUBJECT)
-    names = list(result.params.index)
-    rows = []
-    for pos in positions[1:]:
-        row = np.zeros(len(names))
-        row[names.index(f"C({ORDER})[T.{pos}]")] = 1.0
-        rows.append(row)
-    wald = result.wald_test(np.vstack(rows), scalar=True)
-    return (
-        {
-            "chi2": float(np.squeeze(wald.statistic)),
-            "df": float(len(rows)),
-            "p": float(np.squeeze(wald.pvalue)),
-        },
-        notes,
-    )
 
 
 # --- non-parametric route --------------------------------------------------------------
@@ -238,24 +131,29 @@ def cohen_dz(diff: np.ndarray, axis: int = -1) -> Any:
     return np.mean(diff, axis=axis) / np.std(diff, axis=axis, ddof=1)
 
 
-def wilcoxon_pairs(wide: pd.DataFrame, seed: int) -> pd.DataFrame:
-    """Wilcoxon signed-rank test of every pair of columns, with effect sizes and Holm."""
+def wilcoxon_pairs(
+    wide: pd.DataFrame, seed: int, *, pairs: Sequence[tuple[str, str]] | None = None
+) -> pd.DataFrame:
+    """Wilcoxon signed-rank test of pairs of columns (default: every pair), on the rows
+    that have both, with effect sizes and Holm within the pairs."""
     rows = []
-    for a, b in itertools.combinations(wide.columns, 2):
-        diff = (wide[b] - wide[a]).to_numpy(dtype=float)
+    for a, b in pairs if pairs is not None else itertools.combinations(wide.columns, 2):
+        both = wide[[a, b]].dropna()
+        diff = (both[b] - both[a]).to_numpy(dtype=float)
         row: dict[str, Any] = {"a": a, "b": b, "n": int(diff.size)}
         row["mean_diff"] = float(diff.mean())
         row["mean_low"], row["mean_high"] = bootstrap_ci(diff, np.mean, seed)
-        row["dz"] = float(cohen_dz(diff)) if np.std(diff) > 0 else float("nan")
+        row["dz"] = float(cohen_dz(diff)) if diff.size > 1 and np.std(diff) > 0 else float("nan")
         row["dz_low"], row["dz_high"] = bootstrap_ci(diff, cohen_dz, seed)
         row["rank_biserial"] = rank_biserial(diff)
-        if np.all(diff == 0):
+        if diff.size < MIN_PAIRS_WILCOXON or np.all(diff == 0):
             row["W"], row["p"] = float("nan"), float("nan")
         else:
-            res = sps.wilcoxon(wide[b].to_numpy(dtype=float), wide[a].to_numpy(dtype=float))
+            res = sps.wilcoxon(both[b].to_numpy(dtype=float), both[a].to_numpy(dtype=float))
             row["W"], row["p"] = float(res.statistic), float(res.pvalue)
         rows.append(row)
-    out = pd.DataFrame(rows)
+    out = pd.DataFrame(rows, columns=["a", "b", "n", "mean_diff", "mean_low", "mean_high", "dz",
+                                      "dz_low", "dz_high", "rank_biserial", "W", "p"])  # fmt: skip
     out["p_holm"] = holm(out["p"])
     return out
 
@@ -263,109 +161,119 @@ def wilcoxon_pairs(wide: pd.DataFrame, seed: int) -> pd.DataFrame:
 # --- one metric ------------------------------------------------------------------------
 
 
+def analysis_values(table: pd.DataFrame, metric: Metric) -> pd.DataFrame:
+    """The long table a metric's model reads: design columns and ``y`` (for ``time``
+    also ``time``/``event``), kept rows only, rows without a value dropped."""
+    data = pd.DataFrame(
+        {
+            SUBJECT: table[SUBJECT].astype(str).to_numpy(),
+            MODE: table[MODE].astype(str).to_numpy(),
+            ORDER: pd.to_numeric(table[ORDER]).to_numpy(dtype=float),
+            REPETITION: pd.to_numeric(table[REPETITION]).to_numpy(dtype=float)
+            if REPETITION in table
+            else np.ones(len(table)),
+        }
+    )
+    if metric.kind == "time":
+        done = (table["outcome"] == "success").to_numpy()
+        limit = pd.to_numeric(table["time_limit"]).to_numpy(dtype=float)
+        limit = np.where(
+            np.isfinite(limit), limit, pd.to_numeric(table["duration"]).to_numpy(float)
+        )
+        observed = table[metric.name].to_numpy(dtype=float)
+        # not done within the limit (time-out or failure): censored at the limit
+        data["y"] = np.where(done, np.minimum(observed, limit), limit)
+        data["time"], data["event"], data["limit"] = data["y"], done.astype(float), limit
+        valid = table["outcome"].isin(TASK_OUTCOMES).to_numpy() & np.isfinite(data["y"].to_numpy())
+    else:
+        data["y"] = table[metric.name].to_numpy(dtype=float)
+        valid = np.isfinite(data["y"].to_numpy())
+    return data.loc[valid].reset_index(drop=True)
+
+
 def compare_modes(
     table: pd.DataFrame,
-    metric: str,
+    metric: str | Metric,
     *,
     modes: Sequence[str] | None = None,
+    plan: AnalysisPlan | None = None,
     seed: int = 0,
 ) -> Comparison:
     """Compare the modes on ``metric`` within participants.
 
     ``table`` has one row per observation (trial, or TLX block) with columns
-    ``participant``, ``mode``, ``order_position``, the metric and optionally ``excluded``
-    (non-empty string = left out). ``modes`` fixes the order (the first is the
-    reference); by default the order in which modes first appear.
+    ``participant``, ``mode``, ``order_position``, the metric, optionally
+    ``repetition`` and ``excluded`` (non-empty string = left out) and, for completion
+    time, ``outcome``, ``time_limit`` and ``duration``. ``modes`` fixes the order; the
+    plan's reference mode goes first.
     """
+    if isinstance(metric, str):  # a column not in the catalogue is compared as continuous
+        metric = ALL_METRICS.get(metric) or Metric(metric, "", 0, "continuous", metric)
+    plan = plan or AnalysisPlan()
     excluded = table["excluded"].fillna("") != "" if "excluded" in table else None
     kept = table.loc[~excluded] if excluded is not None else table
-    n_excluded = int(excluded.sum()) if excluded is not None else 0
-    y = kept[metric].astype("float64")
-    finite = np.isfinite(y.to_numpy())
-    data = pd.DataFrame(
-        {
-            SUBJECT: kept[SUBJECT].astype(str).to_numpy(),
-            MODE: kept[MODE].astype(str).to_numpy(),
-            ORDER: pd.to_numeric(kept[ORDER]).to_numpy(dtype=float),
-            "y": y.to_numpy(),
-        }
-    ).loc[finite]
+    data = analysis_values(kept, metric)
     if modes is None:
         modes = list(dict.fromkeys(data[MODE]))
-    modes = [m for m in modes if m in set(data[MODE])]
+    present = set(data[MODE])
+    modes = [m for m in modes if m in present]
+    if plan.reference in modes:
+        modes = [plan.reference, *(m for m in modes if m != plan.reference)]
     data = data.loc[data[MODE].isin(modes)].reset_index(drop=True)
+    pairs = [(a, b) for a, b in plan.pairs(modes) if a in present and b in present]
+    if plan.reference not in modes and len(modes) >= 2:
+        pairs = list(itertools.combinations(modes, 2))
 
     cmp = Comparison(
         metric=metric,
         modes=list(modes),
+        pairs=pairs,
         n_participants=int(data[SUBJECT].nunique()),
         n_trials=len(data),
-        n_excluded=n_excluded,
-        n_missing=int((~finite).sum()),
-        descriptives=_descriptives(data, modes),
+        n_excluded=int(excluded.sum()) if excluded is not None else 0,
+        n_missing=len(kept) - len(data),
+        descriptives=_descriptives(data, kept, modes, metric),
     )
+    if metric.kind in ("time", "binary"):
+        success = (
+            kept.loc[kept[MODE].isin(modes)]
+            .groupby(MODE)["outcome"]
+            .apply(lambda o: bool((o == "success").any()))
+        )
+        cmp.no_success = [m for m in modes if not success.get(m, False)]
+        if cmp.no_success:
+            cmp.notes.append(f"no successful trial in {', '.join(cmp.no_success)}")
     if cmp.n_missing:
-        cmp.notes.append(f"{cmp.n_missing} kept trial(s) have no value for {metric}")
+        cmp.notes.append(f"{cmp.n_missing} kept trial(s) have no value for {metric.name}")
+    if "operator" in kept:
+        cmp.by_group = _by_group(data, kept, modes)
     if len(modes) < 2:
         cmp.notes.append("fewer than two modes have data: nothing to compare")
         return cmp
+    if plan.reference not in modes:
+        cmp.notes.append(f"the reference mode {plan.reference} has no data: all pairs compared")
     if data["y"].nunique() < 2:
-        cmp.notes.append(f"{metric} has the same value in every trial: no test")
+        cmp.notes.append(f"{metric.name} has the same value in every trial: no test")
         return cmp
-
     if cmp.n_participants < MIN_PARTICIPANTS:
         cmp.notes.append(
-            f"mixed model not fitted: {cmp.n_participants} participant(s), "
+            f"model not fitted: {cmp.n_participants} participant(s), "
             f"needs at least {MIN_PARTICIPANTS}"
         )
     else:
-        _run_lmm(cmp, data, modes)
-
+        cmp.fit = fit_model(metric.kind, data, modes, pairs, plan.alpha)
+        cmp.notes.extend(cmp.fit.notes)
+        if metric.kind == "time":
+            cmp.cox, notes = cox_contrasts(data, modes, pairs, plan.alpha)
+            cmp.notes.extend(notes)
     wide = data.groupby([SUBJECT, MODE])["y"].mean().unstack(MODE).reindex(columns=modes)
-    complete = wide.dropna()
-    cmp.n_complete = len(complete)
-    if len(complete) < len(wide):
-        cmp.notes.append(
-            f"{len(wide) - len(complete)} participant(s) lack some mode: left out of the rank tests"
-        )
-    if len(modes) >= 3:
-        if len(complete) < MIN_PARTICIPANTS:
-            cmp.notes.append(
-                f"Friedman test not run: {len(complete)} complete participant(s), "
-                f"needs at least {MIN_PARTICIPANTS}"
-            )
-        else:
-            cmp.friedman = friedman(complete)
-    if len(complete) < MIN_PAIRS_WILCOXON:
-        cmp.notes.append(
-            f"Wilcoxon tests not run: {len(complete)} complete participant(s); with fewer "
-            f"than {MIN_PAIRS_WILCOXON} no two-sided p can fall below 0.05"
-        )
-    else:
-        cmp.wilcoxon_pairs = wilcoxon_pairs(complete, seed)
+    cmp.robustness = wilcoxon_pairs(wide, seed, pairs=pairs)
     return cmp
 
 
-def _run_lmm(cmp: Comparison, data: pd.DataFrame, modes: Sequence[str]) -> None:
-    try:
-        cmp.lmm_omnibus, cmp.lmm_pairs, cmp.order_effect, notes = lmm_modes(data, modes)
-        cmp.notes.extend(f"mixed model: {n}" for n in notes)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        cmp.notes.append(f"mixed model failed: {exc}")
-        return
-    if data[ORDER].nunique() >= 3:
-        try:
-            positions, notes = order_positions_test(data)
-            cmp.order_effect = {
-                **(cmp.order_effect or {}),
-                **{f"positions_{k}": v for k, v in positions.items()},
-            }
-            cmp.notes.extend(f"order model: {n}" for n in notes)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            cmp.notes.append(f"order-position model failed: {exc}")
-
-
-def _descriptives(data: pd.DataFrame, modes: Sequence[str]) -> pd.DataFrame:
+def _descriptives(
+    data: pd.DataFrame, kept: pd.DataFrame, modes: Sequence[str], metric: Metric
+) -> pd.DataFrame:
     g = data.groupby(MODE)["y"]
     out = pd.DataFrame(
         {
@@ -376,7 +284,118 @@ def _descriptives(data: pd.DataFrame, modes: Sequence[str]) -> pd.DataFrame:
             "median": g.median(),
         }
     )
+    if metric.kind == "time":
+        outcomes = kept.groupby(MODE)["outcome"]
+        out = out.rename(columns={"mean": "restricted_mean"})
+        out["completed"] = outcomes.apply(lambda o: int((o == "success").sum()))
+        out["timeouts"] = outcomes.apply(lambda o: int((o == "timeout").sum()))
+        out["failed"] = outcomes.apply(lambda o: int((o == "failed").sum()))
+        out["median"] = data.groupby(MODE).apply(_km_median, include_groups=False)
     return out.reindex(list(modes)).rename_axis(MODE).reset_index()
+
+
+def _km_median(group: pd.DataFrame) -> float:
+    """Kaplan–Meier median completion time (NaN when fewer than half were done)."""
+    times = np.sort(group.loc[group["event"] == 1, "time"].to_numpy(dtype=float))
+    need = int(np.ceil(len(group) / 2))
+    # censoring happens only at the limit, after every event: the KM median is the
+    # empirical one of all trials, undefined when fewer than half completed
+    return float(times[need - 1]) if len(times) >= need else float("nan")
+
+
+def skill_group(operator: object) -> str:
+    """The group of a participant: the simulated operator's skill label, else ''."""
+    text = str(operator or "")
+    return text.split(":", 1)[1] if text.startswith("simulated:") else ""
+
+
+def _by_group(data: pd.DataFrame, kept: pd.DataFrame, modes: Sequence[str]) -> pd.DataFrame | None:
+    groups = kept.groupby(SUBJECT)["operator"].first().map(skill_group)
+    if groups.nunique() < 2:
+        return None
+    cells = data.assign(group=data[SUBJECT].map(groups)).groupby(["group", MODE])
+    means = cells["y"].mean().unstack(MODE).reindex(columns=list(modes))
+    means.insert(0, "participants", cells[SUBJECT].nunique().groupby("group").max())
+    return means.rename_axis("group").reset_index()
+
+
+# --- the study: families and verdicts ----------------------------------------------------
+
+CONTRAST_TABLE_COLUMNS = (
+    "metric", "kind", "unit", "family", "a", "b", "effect", "estimate", "ci_low", "ci_high",
+    "df", "p", "p_holm", "verdict", "rank_p", "rank_biserial", "dz", "dz_low", "dz_high",
+    "cox_hr", "cox_p", "note",
+)  # fmt: skip
+
+
+def contrast_table(comparisons: Sequence[Comparison], plan: AnalysisPlan) -> pd.DataFrame:
+    """Every contrast of every metric, one row each, with its family and verdict.
+
+    Holm runs over the rows of the primary family together; exploratory rows keep their
+    unadjusted p and say so.
+    """
+    rows = []
+    for cmp in comparisons:
+        fit = cmp.fit.contrasts.set_index(["a", "b"]) if cmp.fit is not None else None
+        rob = cmp.robustness.set_index(["a", "b"]) if cmp.robustness is not None else None
+        cox = cmp.cox.set_index(["a", "b"]) if cmp.cox is not None and len(cmp.cox) else None
+        for a, b in cmp.pairs:
+            row: dict[str, Any] = dict.fromkeys(CONTRAST_TABLE_COLUMNS, np.nan)
+            row.update(
+                metric=cmp.metric.name,
+                kind=cmp.metric.kind,
+                unit=cmp.metric.unit,
+                family="primary" if cmp.metric.name in plan.primary else "exploratory",
+                a=a,
+                b=b,
+                effect="",
+                note="; ".join(f"{m}: no successful trial" for m in cmp.no_success if m in (a, b)),
+            )
+            if fit is not None and (a, b) in fit.index:
+                row.update(
+                    {
+                        k: fit.loc[(a, b), k]
+                        for k in ("effect", "estimate", "ci_low", "ci_high", "df", "p")
+                    }
+                )
+            if rob is not None and (a, b) in rob.index:
+                r = rob.loc[(a, b)]
+                row.update(
+                    rank_p=r["p"],
+                    rank_biserial=r["rank_biserial"],
+                    dz=r["dz"],
+                    dz_low=r["dz_low"],
+                    dz_high=r["dz_high"],
+                )
+            if cox is not None and (a, b) in cox.index:
+                row.update(cox_hr=cox.loc[(a, b), "hr"], cox_p=cox.loc[(a, b), "p"])
+            rows.append(row)
+    out = pd.DataFrame(rows, columns=list(CONTRAST_TABLE_COLUMNS))
+    if out.empty:
+        return out
+    primary = (out["family"] == "primary").to_numpy()
+    out.loc[primary, "p_holm"] = holm(out.loc[primary, "p"].to_numpy(dtype=float), plan.alpha)
+    out["verdict"] = [verdict(r, plan.alpha) for r in out.itertuples(index=False)]
+    return out
+
+
+def verdict(row: Any, alpha: float) -> str:
+    """Which mode is better, in words, from the primary model's contrast."""
+    direction = ALL_METRICS[row.metric].direction if row.metric in ALL_METRICS else 0
+    primary = row.family == "primary"
+    p = row.p_holm if primary else row.p
+    if not np.isfinite(p):
+        return "not tested"
+    ratio = row.effect in ("odds ratio", "rate ratio")
+    shift = np.log(row.estimate) if ratio else row.estimate
+    if p >= alpha:
+        return "no reliable difference" + ("" if primary else " (exploratory)")
+    if direction == 0:
+        words = f"{row.b} {'higher' if shift > 0 else 'lower'} than {row.a}"
+    else:
+        better = shift * direction > 0
+        words = f"{row.b} {'better' if better else 'worse'} than {row.a}"
+    return words + ("" if primary else " (exploratory, unadjusted)")
 
 
 # --- design ----------------------------------------------------------------------------
@@ -402,14 +421,12 @@ def is_balanced(balance: pd.DataFrame) -> bool:
 def summary_row(cmp: Comparison) -> dict[str, Any]:
     """One line of the overview table of the report."""
     return {
-        "metric": cmp.metric,
+        "metric": cmp.metric.name,
+        "kind": cmp.metric.kind,
         "participants": cmp.n_participants,
-        "trials": cmp.n_trials,
+        "observations": cmp.n_trials,
         "excluded": cmp.n_excluded,
         "missing": cmp.n_missing,
-        "lmm_chi2": cmp.lmm_omnibus["chi2"] if cmp.lmm_omnibus else np.nan,
-        "lmm_p": cmp.lmm_omnibus["p"] if cmp.lmm_omnibus else np.nan,
-        "friedman_chi2": cmp.friedman["chi2"] if cmp.friedman else np.nan,
-        "friedman_p": cmp.friedman["p"] if cmp.friedman else np.nan,
-        "order_slope_p": cmp.order_effect["p"] if cmp.order_effect else np.nan,
+        "modes without success": ", ".join(cmp.no_success),
+        "model": "fitted" if cmp.fit is not None else "not fitted",
     }

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.catalogue import METRICS
 from analysis.load import StudyData
-from analysis.trial_metrics import METRICS, trial_metrics
+from analysis.trial_metrics import trial_metrics
 
 DESIGN_COLUMNS = (
     "trial_id",
@@ -31,6 +32,8 @@ DESIGN_COLUMNS = (
     "scenario",
     "operator",
     "outcome",
+    "duration",
+    "time_limit",
     "samples",
     "excluded",
 )

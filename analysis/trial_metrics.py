@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import metrics as m
+from analysis.catalogue import METRICS
 from analysis.layout import AXES
 
 # Dead-band for counting stick reversals: 10 % of full deflection is above the
@@ -21,25 +22,6 @@ REVERSAL_DEADBAND = 0.1
 
 TIP = ("tip_x", "tip_y", "tip_z")
 GRAPPLE = ("grapple_x", "grapple_y", "grapple_z")
-
-# Metric name → (unit, direction: +1 if larger is better, −1 if smaller is better, 0 none).
-METRICS: dict[str, tuple[str, int]] = {
-    "completion_time": ("s", -1),
-    "success": ("0/1", +1),
-    "logs_delivered": ("count", +1),
-    "tip_path_length": ("m", -1),
-    "path_dev_rms": ("m", -1),
-    "path_dev_max": ("m", -1),
-    "collisions": ("count", -1),
-    "worst_impulse": ("N·s", -1),
-    "stick_deflection": ("s", 0),
-    "stick_reversals": ("count", -1),
-    "authority_mean": ("0..1", 0),
-    "takeovers": ("count", 0),
-    "ldlj": ("–", +1),
-    "swing_amplitude": ("deg", -1),
-    "limit_hits": ("count", -1),
-}
 
 
 def planned_paths(events: pd.DataFrame) -> list[tuple[float, np.ndarray]]:

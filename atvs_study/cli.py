@@ -17,7 +17,7 @@ from atvs_study.errors import UserError
 def _analyze(args: argparse.Namespace) -> int:
     from analysis.cli import main as analyze_main
 
-    return analyze_main([args.data, "--report", args.report])
+    return analyze_main(args.arguments)
 
 
 # Handlers import their module only when called, so `atvs --help` stays instant and
@@ -76,9 +76,9 @@ def _add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resimulate", action="store_true", help="re-run from the logged inputs")
     p.set_defaults(handler=_replay)
 
-    p = sub.add_parser("analyze", help="statistics and a report from recorded data")
-    p.add_argument("data", help="a study folder of recorded sessions (e.g. out/demo)")
-    p.add_argument("--report", required=True, help="folder for index.html and plots")
+    # analysis.cli owns the arguments (`atvs analyze --help` shows them)
+    p = sub.add_parser("analyze", help="statistics and a report from recorded data", add_help=False)
+    p.add_argument("arguments", nargs=argparse.REMAINDER, help="see `atvs analyze --help`")
     p.set_defaults(handler=_analyze)
 
     p = sub.add_parser("validate", help="check a protocol file")
@@ -118,6 +118,11 @@ def _choose_gl_backend() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["analyze"]:  # its own parser, help included (analysis.cli)
+        from analysis.cli import main as analyze_main
+
+        return analyze_main(argv[1:])
     args = build_parser().parse_args(argv)
     if args.command in ("run", "bench"):  # the commands that open the participant window
         _choose_gl_backend()

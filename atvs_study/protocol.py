@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 from typing import Protocol as TypingProtocol
 
+from analysis.plan import AnalysisPlan, PlanError, plan_from_table
 from atvs_study.counterbalance import KINDS as COUNTERBALANCE_KINDS
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
@@ -147,6 +148,7 @@ class Protocol:
     conditions: tuple[Condition, ...]
     input: InputMapping
     questionnaires: Questionnaires
+    analysis: AnalysisPlan = field(default_factory=AnalysisPlan)
 
     def condition(self, condition_id: str) -> Condition:
         for c in self.conditions:
@@ -352,6 +354,7 @@ _TOP = (
     "conditions",
     "input",
     "questionnaires",
+    "analysis",
 )
 
 
@@ -571,6 +574,15 @@ def _questionnaires(top: _Table) -> Questionnaires:
     return Questionnaires(after_block=after)
 
 
+def _analysis(top: _Table, conditions: tuple[Condition, ...]) -> AnalysisPlan:
+    """The declared analysis; its rules live with the statistics (``analysis.plan``)."""
+    modes = list(dict.fromkeys(c.mode for c in conditions))
+    try:
+        return plan_from_table(top.data.get("analysis"), modes=modes)
+    except PlanError as exc:
+        raise UserError(f"{top.file}: {exc.field}", exc.problem, exc.fix) from None
+
+
 def parse_protocol(raw: bytes, source: Path, *, registry: ModeRegistry | None = None) -> Protocol:
     """A `Protocol` from the bytes of a TOML file; ``source`` names it in errors."""
     file = str(source)
@@ -606,6 +618,7 @@ def parse_protocol(raw: bytes, source: Path, *, registry: ModeRegistry | None = 
         conditions=conditions,
         input=_input(top),
         questionnaires=_questionnaires(top),
+        analysis=_analysis(top, conditions),
     )
 
 

@@ -169,6 +169,7 @@ def write_study(
                 "versions": {"atvs_study": "0.1.0"},
                 "outcome": outcome,
                 "duration": duration,
+                "time_limit": 60.0,
                 "metrics": {"completion_time": duration},
             }
             if not (damage.no_trial_json and pid == "P01" and i == 2):

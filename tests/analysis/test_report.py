@@ -32,7 +32,26 @@ def test_report_shows_design_problems_and_tlx(report_dir: Path):
     assert "Problems and missing data" in html
     for kind in ("not_run", "partial_samples", "no_samples", "missing_file", "aborted"):
         assert kind in html, kind
-    assert "NASA-TLX (raw)" in html
+    assert "raw_tlx [0..100]" in html and "raw NASA-TLX workload" in html
+    assert "Contents" in html and "Analysis plan" in html and "Primary results" in html
+
+
+def test_simulated_data_say_so_on_the_page_and_in_every_table(report_dir: Path):
+    html = (report_dir / "index.html").read_text(encoding="utf-8")
+    assert html.count("Simulated participants") == 2  # top and bottom of the page
+    for name in ("trials.csv", "comparisons.csv", "tlx.csv"):
+        assert pd.read_csv(report_dir / name)["simulated"].all(), name
+
+
+def test_comparisons_csv_has_one_verdict_per_contrast_and_families(report_dir: Path):
+    c = pd.read_csv(report_dir / "comparisons.csv")
+    primary = c.loc[c["family"] == "primary"]
+    assert set(primary["metric"]) == {"completion_time"}  # the default plan
+    assert (
+        primary["p_holm"].notna().all() and c.loc[c["family"] != "primary", "p_holm"].isna().all()
+    )
+    assert not c.duplicated(["study", "metric", "a", "b"]).any()  # one answer per contrast
+    assert c["verdict"].notna().all()
 
 
 def test_trials_table_written_as_parquet_and_csv_agree(report_dir: Path):

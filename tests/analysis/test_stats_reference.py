@@ -30,7 +30,7 @@ import pytest
 import statsmodels
 from numpy.testing import assert_allclose
 
-from analysis import stats
+from analysis import models, stats
 
 ROUNDING_TIMES = np.array(
     [
@@ -72,7 +72,9 @@ def test_friedman_reproduces_hollander_wolfe_rounding_first_base():
     assert res["p"] == pytest.approx(0.003805, abs=5e-7)
 
 
-def test_compare_modes_runs_friedman_on_the_long_form_of_the_same_data():
+def test_compare_modes_robustness_column_is_wilcoxon_on_the_long_form_of_the_same_data():
+    from scipy.stats import wilcoxon
+
     long = pd.DataFrame(
         [
             {"participant": f"p{i}", "mode": mth, "order_position": j + 1, "y": v}
@@ -80,11 +82,13 @@ def test_compare_modes_runs_friedman_on_the_long_form_of_the_same_data():
             for j, (mth, v) in enumerate(zip(METHODS, row, strict=True))
         ]
     )
-    cmp = stats.compare_modes(long, "y", modes=list(METHODS))
-    assert cmp.n_participants == 22 and cmp.n_complete == 22
-    assert cmp.friedman is not None
-    assert cmp.friedman["chi2"] == pytest.approx(11.143, abs=5e-4)
-    assert cmp.friedman["p"] == pytest.approx(0.003805, abs=5e-7)
+    plan = stats.AnalysisPlan(reference="round_out")
+    cmp = stats.compare_modes(long, "y", modes=list(METHODS), plan=plan)
+    assert cmp.n_participants == 22
+    rob = cmp.robustness.set_index("b")
+    for j, method in enumerate(METHODS[1:], start=1):
+        ref = wilcoxon(ROUNDING_TIMES[:, j], ROUNDING_TIMES[:, 0])
+        assert rob.loc[method, "p"] == pytest.approx(ref.pvalue)
 
 
 def test_wilcoxon_reproduces_hollander_wolfe_depression_example():
@@ -128,12 +132,13 @@ def _dietox() -> pd.DataFrame:
 
 def test_fit_mixed_reproduces_lme4_on_dietox():
     data = _dietox()
-    result, _ = stats.fit_mixed(data, "Weight ~ Time", "Pig")
-    assert_allclose(result.fe_params, [15.723523, 6.942505], rtol=1e-5)
-    assert_allclose(result.bse[:2], [0.78805374, 0.03338727], rtol=1e-5)
-    assert result.scale == pytest.approx(11.36692, rel=1e-5)
-    assert float(np.asarray(result.cov_re).squeeze()) == pytest.approx(40.39395, rel=1e-5)
-    assert result.llf == pytest.approx(-2404.775, rel=1e-5)
+    result, _ = models.fit_mixed(data, "Weight ~ Time", "Pig")
+    # the R values carry 7–8 significant digits; the tight optimiser matches them to 1e-6
+    assert_allclose(result.fe_params, [15.723523, 6.942505], rtol=1e-6)
+    assert_allclose(result.bse[:2], [0.78805374, 0.03338727], rtol=1e-6)
+    assert result.scale == pytest.approx(11.36692, rel=1e-6)
+    assert float(np.asarray(result.cov_re).squeeze()) == pytest.approx(40.39395, rel=1e-6)
+    assert result.llf == pytest.approx(-2404.775, rel=1e-6)
 
 
 def test_holm_step_down():
