@@ -36,17 +36,23 @@ class ErrorRates:
 
     metric: str
     n: int
+    contrasts: int
     method: str
     false_positive: float  # mean over contrasts of the unadjusted rejection rate, no effect
     familywise: float  # any Holm-adjusted rejection among the metric's contrasts, no effect
     power: dict[str, float]  # per contrast "b − a": Holm-adjusted rejection at the observed effect
 
-    def interval(self, rate: float) -> tuple[float, float]:
-        """Monte-Carlo 95 % interval of a rate (Wilson)."""
+    def interval(self, rate: float, trials: int) -> tuple[float, float]:
+        """Monte-Carlo 95 % interval of a rate over ``trials`` (Wilson)."""
         from statsmodels.stats.proportion import proportion_confint
 
-        low, high = proportion_confint(round(rate * self.n), self.n, method="wilson")
+        low, high = proportion_confint(round(rate * trials), trials, method="wilson")
         return float(low), float(high)
+
+    def false_positive_interval(self) -> tuple[float, float]:
+        """Over all contrasts of all studies (contrasts of one study are correlated, so
+        the interval is somewhat too narrow)."""
+        return self.interval(self.false_positive, self.n * self.contrasts)
 
 
 def _gaussian_draw(
@@ -141,6 +147,7 @@ def simulate_error_rates(
     return ErrorRates(
         metric=metric.name,
         n=n,
+        contrasts=len(pairs),
         method="parametric bootstrap of the fitted mixed model"
         if gaussian
         else "within-participant permutation of mode labels (no effect only)",

@@ -22,6 +22,7 @@ Why these choices (each measured by simulating studies with no effect,
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -145,6 +146,36 @@ def _fit_notes(
 # --- continuous: linear mixed model ----------------------------------------------------
 
 
+# Design matrices of recent mixed models by design: a simulated study differs from the
+# data only in ``y``, and parsing the variance-component formula per participant costs
+# 40 % of a fit. A memo of a pure function, so no state a result depends on.
+_DESIGNS: dict[tuple[str, str, str, str], Any] = {}
+
+
+def _mixed_model(data: pd.DataFrame, formula: str, group: str, vc: dict[str, str] | None) -> Any:
+    response = formula.split("~", 1)[0].strip()
+    design = pd.util.hash_pandas_object(data.drop(columns=[response]), index=False)
+    key = (
+        formula,
+        group,
+        repr(sorted((vc or {}).items())),
+        hashlib.sha1(design.to_numpy()).hexdigest(),
+    )
+    template = _DESIGNS.get(key)
+    if template is None:
+        template = smf.mixedlm(formula, data, groups=data[group], re_formula="1", vc_formula=vc)
+        if len(_DESIGNS) >= 16:
+            _DESIGNS.pop(next(iter(_DESIGNS)))
+        _DESIGNS[key] = template
+    return sm.MixedLM(
+        data[response].to_numpy(dtype=float),
+        pd.DataFrame(template.exog, columns=template.exog_names),
+        groups=template.groups,
+        exog_re=template.exog_re,
+        exog_vc=template.exog_vc,
+    )
+
+
 def fit_mixed(
     data: pd.DataFrame, formula: str, group: str, *, vc: dict[str, str] | None = None
 ) -> tuple[Any, list[warnings.WarningMessage]]:
@@ -157,7 +188,7 @@ def fit_mixed(
     methods stall short of the maximum; Powell's derivative-free search then finds it
     (a higher restricted likelihood on pilot data), and the better fit is kept.
     """
-    model = smf.mixedlm(formula, data, groups=data[group], re_formula="1", vc_formula=vc)
+    model = _mixed_model(data, formula, group, vc)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = model.fit(reml=True, method=["bfgs"], gtol=1e-8)
@@ -352,9 +383,10 @@ def gee_contrasts(
             notes += _fit_notes(caught, "GEE")
         except (np.linalg.LinAlgError, ValueError) as exc:
             notes.append(f"GEE not fitted ({exc}); paired {fallback} of participant means instead")
-    return ModelFit(
-        MODEL_SENTENCES[kind], contrasts, _cell_mean_estimates(data, modes, alpha), notes
-    )
+    estimates = _cell_mean_estimates(data, modes, alpha)
+    bounds = (0.0, 1.0) if kind == "binary" else (0.0, np.inf)  # a share, a count
+    estimates[["ci_low", "ci_high"]] = estimates[["ci_low", "ci_high"]].clip(*bounds)
+    return ModelFit(MODEL_SENTENCES[kind], contrasts, estimates, notes)
 
 
 # --- completion time: time to event ----------------------------------------------------

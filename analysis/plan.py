@@ -49,6 +49,7 @@ class AnalysisPlan:
     contrasts: str = "vs_reference"
     alpha: float = 0.05
     declared: bool = False  # False: the protocol had no [analysis] table (defaults used)
+    modes: tuple[str, ...] = ()  # the study's modes in the protocol's order (context)
 
     def pairs(self, modes: Sequence[str]) -> list[tuple[str, str]]:
         """The contrasts ``(a, b)`` to test, each read as b − a (a is the reference)."""
@@ -73,7 +74,7 @@ def plan_from_table(table: Mapping[str, Any] | None, *, modes: Sequence[str]) ->
     study's ``modes``. Raises ``PlanError`` naming the key and the fix."""
     if table is None:
         reference = DEFAULT_REFERENCE if DEFAULT_REFERENCE in modes or not modes else modes[0]
-        return AnalysisPlan(reference=reference)
+        return AnalysisPlan(reference=reference, modes=tuple(modes))
     if not isinstance(table, Mapping):
         raise PlanError("", f"must be a table, got {_short(table)}", "write it as [analysis]")
     for key in table:
@@ -118,6 +119,7 @@ def plan_from_table(table: Mapping[str, Any] | None, *, modes: Sequence[str]) ->
         contrasts=str(contrasts),
         alpha=float(alpha),
         declared=True,
+        modes=tuple(modes),
     )
 
 
@@ -143,7 +145,7 @@ def describe(plan: AnalysisPlan, modes: Sequence[str], *, study: str = "") -> st
         f"Family-wise error rate {plan.alpha:g}, Holm step-down over the {n_tests} primary "
         "tests (primary metrics × contrasts). Every other metric and contrast is "
         "exploratory: reported with unadjusted p-values and labelled so.",
-        "Models by kind of metric:",
+        "Model of each primary metric:",
     ]
     for name in plan.primary:
         m = ALL_METRICS[name]

@@ -61,10 +61,13 @@ class StudyResults:
     error_rates: list[ErrorRates] = field(default_factory=list)
 
 
-def mode_order(table: pd.DataFrame, reference: str = "manual") -> list[str]:
-    """Modes in order of first appearance in run order, the reference first."""
+def mode_order(
+    table: pd.DataFrame, reference: str = "manual", protocol: tuple[str, ...] = ()
+) -> list[str]:
+    """Modes in the protocol's order (else in order of first appearance), the reference
+    first."""
     seen = list(dict.fromkeys(table.sort_values(["participant", "index"])["mode"].dropna()))
-    seen = [str(m) for m in seen]
+    seen = [m for m in protocol if m in seen] + [str(m) for m in seen if m not in protocol]
     return ([reference] + [m for m in seen if m != reference]) if reference in seen else seen
 
 
@@ -112,7 +115,7 @@ def analyse(
     for study, table in tt.table.groupby("study", sort=True):
         study = str(study)
         plan = study_plan(data, study, protocol)
-        modes = mode_order(table, plan.reference)
+        modes = mode_order(table, plan.reference, plan.modes)
         comparisons = [
             compare_modes(table, metric, modes=modes, plan=plan, seed=seed)
             for metric in METRICS.values()
@@ -144,7 +147,7 @@ def analyse(
                             n=error_rate_sims, seed=seed, progress=progress,
                         )
                     )  # fmt: skip
-        figures = _figures(study, table, tt, comparisons, tlx_table, out_dir)
+        figures = _figures(study, table, tt, comparisons, tlx_table, out_dir, modes)
         results.append(
             StudyResults(
                 study, modes, plan, table, comparisons, tlx, order_balance(table),
@@ -161,30 +164,29 @@ def _figures(
     comparisons: list[Comparison],
     tlx_table: pd.DataFrame,
     out_dir: Path,
+    modes: list[str],
 ) -> dict[str, str]:
     base = out_dir / PLOTS / _slug(study)
     figs: dict[str, Path] = {}
     kept = table.loc[table["excluded"] == ""]
     for cmp in comparisons:
-        name, unit, modes = cmp.metric.name, cmp.metric.unit, cmp.modes
-        if not modes:
+        name, unit = cmp.metric.name, cmp.metric.unit
+        if not cmp.modes:
             continue
         path = base / f"mode-{name}.png"
         if cmp.metric.kind == "time":
             values = analysis_values(kept, cmp.metric)
             limit = float(np.nanmax(values["limit"])) if len(values) else float("nan")
-            figs[name] = plots.completion_curves(values, modes, limit, path)
+            figs[name] = plots.completion_curves(values, cmp.modes, limit, path)
         elif cmp.metric.kind in ("binary", "count") and cmp.fit is not None:
             figs[name] = plots.estimates_by_mode(cmp.fit.mode_estimates, name, unit, path)
         elif np.isfinite(table[name].to_numpy(dtype=float)).any():
-            figs[name] = plots.metric_by_mode(table, name, modes, unit, path)
+            figs[name] = plots.metric_by_mode(table, name, cmp.modes, unit, path)
     if not tlx_table.empty:
         tlx = tlx_table.assign(excluded="")
-        modes = comparisons[0].modes if comparisons else []
         figs[RAW_TLX.name] = plots.metric_by_mode(
             tlx, RAW_TLX.name, modes, RAW_TLX.unit, base / "mode-raw_tlx.png"
         )
-    modes = mode_order(table)
     figs["tip paths per mode"] = plots.tip_paths(table, tt.traces, modes, base / "tip-paths.png")
     figs["learning curve: completion time"] = plots.learning_curve(
         table, "completion_time", modes, "s", base / "learning-completion_time.png"
@@ -243,12 +245,13 @@ def _rates_table(results: list[StudyResults]) -> pd.DataFrame:
     rows = []
     for r in results:
         for e in r.error_rates:
-            fp_low, fp_high = e.interval(e.false_positive)
+            fp_low, fp_high = e.false_positive_interval()
             rows.append(
                 {
                     "study": r.study,
                     "metric": e.metric,
                     "simulated_studies": e.n,
+                    "contrasts": e.contrasts,
                     "method": e.method,
                     "false_positive_rate": e.false_positive,
                     "fp_ci_low": fp_low,
@@ -461,7 +464,7 @@ def _error_rates_html(r: StudyResults) -> str:
         )
     parts = []
     for e in r.error_rates:
-        low, high = e.interval(e.false_positive)
+        low, high = e.false_positive_interval()
         parts.append(
             f"<p><b>{_e(e.metric)}</b>: {e.n} simulated studies of this design "
             f"({_e(e.method)}). With no mode effect the primary tests rejected "

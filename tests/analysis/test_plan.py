@@ -14,9 +14,13 @@ MODES = ["manual", "blending", "guidance"]
 PILOT = Path(__file__).resolve().parents[2] / "protocols" / "pilot-loader.toml"
 
 
+def _pilot_without_analysis() -> str:
+    return PILOT.read_text().split("\n[analysis]")[0]
+
+
 def test_defaults_and_contrast_families():
     plan = plan_from_table(None, modes=MODES)
-    assert plan == AnalysisPlan() and not plan.declared
+    assert plan == AnalysisPlan(modes=tuple(MODES)) and not plan.declared
     assert plan.pairs(MODES) == [("manual", "blending"), ("manual", "guidance")]
     every = plan_from_table({"contrasts": "all_pairs", "reference": "guidance"}, modes=MODES)
     assert every.pairs(MODES) == [
@@ -46,7 +50,7 @@ def test_bad_tables_name_the_field_and_the_fix(table, field, words):
 @pytest.mark.parametrize("line", ['primary = ["no_such_metric"]', 'reference = "warp"'])
 def test_validate_refuses_an_unknown_metric_or_mode_in_one_line(line, tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    bad.write_text(PILOT.read_text() + f"\n[analysis]\n{line}\n")
+    bad.write_text(_pilot_without_analysis() + f"\n[analysis]\n{line}\n")
     assert atvs(["validate", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(bad) in err and "analysis." in err
@@ -56,7 +60,8 @@ def test_validate_refuses_an_unknown_metric_or_mode_in_one_line(line, tmp_path, 
 def test_plan_prints_the_analysis_without_touching_data(tmp_path, capsys):
     protocol = tmp_path / "p.toml"
     protocol.write_text(
-        PILOT.read_text() + '\n[analysis]\nprimary = ["completion_time", "success"]\nalpha = 0.01\n'
+        _pilot_without_analysis()
+        + '\n[analysis]\nprimary = ["completion_time", "success"]\nalpha = 0.01\n'
     )
     assert analyze([str(protocol), "--plan"]) == 0
     text = capsys.readouterr().out
