@@ -55,7 +55,7 @@ class ErrorRates:
         return self.interval(self.false_positive, self.n * self.contrasts)
 
 
-def _gaussian_draw(
+def gaussian_draw(
     data: pd.DataFrame, fit: ModelFit, effects: dict[str, float], rng: np.random.Generator
 ) -> np.ndarray:
     """One study's ``y`` from the fitted mixed model, with the mode effects given."""
@@ -77,7 +77,7 @@ def _gaussian_draw(
     return y
 
 
-def _fixed_part(data: pd.DataFrame, fit: ModelFit) -> np.ndarray:
+def fixed_part(data: pd.DataFrame, fit: ModelFit) -> np.ndarray:
     """The fitted intercept and covariate effects (order, repetition), no mode effect."""
     out = np.full(len(data), fit.baseline["Intercept"])
     for name, slope in fit.baseline.items():
@@ -116,7 +116,7 @@ def simulate_error_rates(
     rng = np.random.default_rng([seed, *metric.name.encode()])
     gaussian = metric.kind in ("continuous", "time") and "Intercept" in fit.baseline
     if gaussian:
-        data = data.assign(fitted_fixed=_fixed_part(data, fit))
+        data = data.assign(fitted_fixed=fixed_part(data, fit))
         reference = fit.mode_estimates.set_index("mode")["estimate"]
         effects = {m: float(reference[m] - reference[modes[0]]) for m in modes}
     null_hits, family_hits, power_hits = [], [], []
@@ -127,13 +127,13 @@ def simulate_error_rates(
         iterator = tqdm(iterator, desc=f"error rates {metric.name}", unit="study", leave=False)
     for _ in iterator:
         null = (
-            data.assign(y=_gaussian_draw(data, fit, {}, rng)) if gaussian else _permuted(data, rng)
+            data.assign(y=gaussian_draw(data, fit, {}, rng)) if gaussian else _permuted(data, rng)
         )
         p = fit_model(metric.kind, null, modes, pairs, plan.alpha).contrasts["p"].to_numpy(float)
         null_hits.append(p < plan.alpha)
         family_hits.append(bool(np.nanmin(holm(p, plan.alpha), initial=1.0) < plan.alpha))
         if gaussian:
-            alt = data.assign(y=_gaussian_draw(data, fit, effects, rng))
+            alt = data.assign(y=gaussian_draw(data, fit, effects, rng))
             pa = fit_model(metric.kind, alt, modes, pairs, plan.alpha).contrasts["p"]
             power_hits.append(holm(pa.to_numpy(float), plan.alpha) < plan.alpha)
     power = (

@@ -6,6 +6,8 @@ primary = ["completion_time"]   # the confirmatory metric(s); default completion
 reference = "manual"            # every contrast is against this mode (default manual)
 contrasts = "vs_reference"      # or "all_pairs"
 alpha = 0.05                    # family-wise error rate of the primary family
+target_power = 0.8              # power the study is planned for (`atvs power`)
+participants = 24               # participants planned (optional; `atvs power` checks it)
 ```
 
 Holm's step-down correction runs over the *primary family*: every contrast of every
@@ -26,7 +28,7 @@ from typing import Any
 
 from analysis.catalogue import ALL_METRICS, MODEL_SENTENCES
 
-KEYS = ("primary", "reference", "contrasts", "alpha")
+KEYS = ("primary", "reference", "contrasts", "alpha", "target_power", "participants")
 CONTRASTS = ("vs_reference", "all_pairs")
 DEFAULT_PRIMARY = ("completion_time",)
 DEFAULT_REFERENCE = "manual"
@@ -48,6 +50,8 @@ class AnalysisPlan:
     reference: str = DEFAULT_REFERENCE
     contrasts: str = "vs_reference"
     alpha: float = 0.05
+    target_power: float = 0.8
+    participants: int = 0  # planned participants; 0 = not stated
     declared: bool = False  # False: the protocol had no [analysis] table (defaults used)
     modes: tuple[str, ...] = ()  # the study's modes in the protocol's order (context)
 
@@ -113,11 +117,27 @@ def plan_from_table(table: Mapping[str, Any] | None, *, modes: Sequence[str]) ->
         raise PlanError(
             "alpha", f"must be a number in (0, 0.5), got {_short(alpha)}", "alpha = 0.05"
         )
+    target = table.get("target_power", 0.8)
+    if isinstance(target, bool) or not isinstance(target, int | float) or not 0.5 <= target < 1:
+        raise PlanError(
+            "target_power",
+            f"must be a number in [0.5, 1), got {_short(target)}",
+            "target_power = 0.8",
+        )
+    planned = table.get("participants", 0)
+    if isinstance(planned, bool) or not isinstance(planned, int) or not 0 <= planned <= 10_000:
+        raise PlanError(
+            "participants",
+            f"must be a whole number 0..10000, got {_short(planned)}",
+            "participants = 24",
+        )
     return AnalysisPlan(
         primary=tuple(primary),
         reference=reference,
         contrasts=str(contrasts),
         alpha=float(alpha),
+        target_power=float(target),
+        participants=planned,
         declared=True,
         modes=tuple(modes),
     )

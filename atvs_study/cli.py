@@ -13,11 +13,17 @@ from importlib import import_module
 
 from atvs_study.errors import UserError
 
+# Commands whose module owns its arguments (and its --help): `atvs NAME ...` hands the
+# rest of the command line to ``module:main``.
+DELEGATED = {
+    "analyze": ("analysis.cli:main", "statistics and a report from recorded data"),
+    "power": ("analysis.power:main", "participants needed: power of the primary tests"),
+}
 
-def _analyze(args: argparse.Namespace) -> int:
-    from analysis.cli import main as analyze_main
 
-    return analyze_main(args.arguments)
+def _delegate(name: str, argv: Sequence[str]) -> int:
+    module, function = DELEGATED[name][0].split(":")
+    return int(getattr(import_module(module), function)(list(argv)))
 
 
 # Handlers import their module only when called, so `atvs --help` stays instant and
@@ -76,10 +82,10 @@ def _add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resimulate", action="store_true", help="re-run from the logged inputs")
     p.set_defaults(handler=_replay)
 
-    # analysis.cli owns the arguments (`atvs analyze --help` shows them)
-    p = sub.add_parser("analyze", help="statistics and a report from recorded data", add_help=False)
-    p.add_argument("arguments", nargs=argparse.REMAINDER, help="see `atvs analyze --help`")
-    p.set_defaults(handler=_analyze)
+    for name, (_, text) in DELEGATED.items():  # listed here, parsed by their module
+        p = sub.add_parser(name, help=text, add_help=False)
+        p.add_argument("arguments", nargs=argparse.REMAINDER, help=f"see `atvs {name} --help`")
+        p.set_defaults(handler=lambda args, name=name: _delegate(name, args.arguments))
 
     p = sub.add_parser("validate", help="check a protocol file")
     p.add_argument("protocol")
@@ -119,10 +125,8 @@ def _choose_gl_backend() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["analyze"]:  # its own parser, help included (analysis.cli)
-        from analysis.cli import main as analyze_main
-
-        return analyze_main(argv[1:])
+    if argv[:1] and argv[0] in DELEGATED:
+        return _delegate(argv[0], argv[1:])
     args = build_parser().parse_args(argv)
     if args.command in ("run", "bench"):  # the commands that open the participant window
         _choose_gl_backend()

@@ -64,6 +64,7 @@ def write_protocol(
     if modes is not None:
         data["conditions"] = [c for c in data["conditions"] if c["mode"] in modes]
         data["design"].pop("order", None)
+        data.pop("analysis", None)  # its reference mode may be gone; a bench copy is not analysed
     if study_id:
         data["study"]["id"] = study_id
     dest.parent.mkdir(parents=True, exist_ok=True)
