@@ -5,6 +5,7 @@ command the mode gave) and turns changes into events:
 
     grasp / release   a log enters / leaves ``obs.held``
     delivered         a log rests inside the target region, released, for settle_time
+                      (`atvs_study.delivery`: the one rule, and this the one writer)
     collision         a load or the grapple touching a scene obstacle (poles, stakes, cab,
                       frames): contacts of one pair closer than COLLISION_GAP apart are one
                       collision, written when it ends, at its first contact's time, with
@@ -25,6 +26,7 @@ from typing import Protocol
 
 import numpy as np
 
+from atvs_study.delivery import DeliveryWatch, TargetBox
 from atvs_study.loop import StepRecord
 from atvs_study.protocol import TaskSpec
 from sims.base import Observation, Scene, SystemSpec
@@ -64,12 +66,13 @@ class TrialMonitor:
     ) -> None:
         self.task, self.period, self.events = task, period, events
         self.target = scene.region(task.goal.target)
-        self._centre = np.asarray(self.target.center, dtype=float)
-        self._half = np.asarray(self.target.half_size, dtype=float)
-        n_logs = first.log_pos.shape[0]
-        self._prev_pos = first.log_pos.copy()
-        self._rest = np.zeros(n_logs)  # seconds each log has rested inside the target
-        self._delivered = np.zeros(n_logs, dtype=bool)
+        self._deliveries = DeliveryWatch(
+            target=TargetBox.of(self.target),
+            period=period,
+            rest_speed=task.rest_speed,
+            settle_time=task.settle_time,
+            first_pos=first.log_pos,
+        )
         self._held = frozenset(first.held)
         lower = np.array([j.lower for j in spec.joints])
         upper = np.array([j.upper for j in spec.joints])
@@ -89,7 +92,7 @@ class TrialMonitor:
 
     @property
     def delivered(self) -> int:
-        return int(self._delivered.sum())
+        return self._deliveries.count
 
     @property
     def success(self) -> bool:
@@ -112,15 +115,18 @@ class TrialMonitor:
             for i in sorted(held - self._held):
                 write(t, "grasp", f"log{i}")
                 self.grasps += 1
-                self._delivered[i] = False  # picked up again: it must be delivered again
-                self._rest[i] = 0.0
+                self._deliveries.picked_up(i)  # it must be delivered again
             for i in sorted(self._held - held):
                 write(t, "release", f"log{i}")
                 self.releases += 1
             self._held = held
         self._contacts(obs, t)
         self._limits(obs, t)
-        self._deliveries(obs, held, t)
+        if obs.log_pos.shape[0]:  # a scene without logs never succeeds
+            for i in self._deliveries.update(obs.log_pos, held):
+                write(t, "delivered", f"log{i}")
+            if self.success_time is None and self.delivered >= self.task.goal.logs:
+                self.success_time = round(t - self.t0, 9)
 
     def _contacts(self, obs: Observation, t: float) -> None:
         bursts = self._bursts
@@ -161,25 +167,6 @@ class TrialMonitor:
                 self.events.write(t, "limit_hit", self._names[k], float(q[k]))
                 self.limit_hits += 1
         self._at_limit = (self._at_limit | at) & ~clear
-
-    def _deliveries(self, obs: Observation, held: frozenset[int], t: float) -> None:
-        pos = obs.log_pos
-        if pos.shape[0] == 0:
-            return
-        speed = np.linalg.norm(pos - self._prev_pos, axis=1) / self.period
-        self._prev_pos = pos.copy()
-        inside = np.all(np.abs(pos - self._centre) <= self._half, axis=1)
-        free = np.ones(pos.shape[0], dtype=bool)
-        if held:
-            free[list(held)] = False
-        resting = inside & free & (speed <= self.task.rest_speed)
-        self._rest = np.where(resting, self._rest + self.period, 0.0)
-        newly = resting & ~self._delivered & (self._rest >= self.task.settle_time - 1e-9)
-        for i in np.flatnonzero(newly):
-            self._delivered[i] = True
-            self.events.write(t, "delivered", f"log{i}")
-        if self.success_time is None and self.delivered >= self.task.goal.logs:
-            self.success_time = round(t - self.t0, 9)
 
     def counts(self) -> Counts:
         return Counts(

@@ -74,7 +74,7 @@ class SharedControl:
 
     @property
     def done(self) -> bool:
-        """The automated task has finished: the goal's logs are delivered."""
+        """The automated task has finished: the goal's logs are placed (`atvs_study.delivery`)."""
         return self.task.done
 
     @property

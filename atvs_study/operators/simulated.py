@@ -22,7 +22,8 @@ revised every ``decision_interval`` (50 ms), the hand runs at every step::
 
 The parameters (τ, T_N, noise, refractory interval, …) and the published sources of their
 default ranges are documented in `atvs_study.operators.motor`; the stick conversion is in
-`atvs_study.operators.sticks`, the task model in `atvs_study.operators.plan`.
+`atvs_study.operators.sticks`, the task model in `atvs_study.operators.task_model` and its
+pick-and-place plan in `atvs_study.operators.pick_and_place`.
 
 Behaviour per mode: in ``manual`` and ``guidance`` the operator drives the whole pick-and-
 place cycle itself (in ``guidance`` the mode's force acts through the compliant hand);
@@ -48,8 +49,9 @@ import numpy as np
 from atvs_study.goal import TaskGoal
 from atvs_study.operators.base import BUTTONS, N_AXES, OperatorInput
 from atvs_study.operators.motor import OperatorParams, reaction_time, submovement
-from atvs_study.operators.plan import Decision, Percept, PickAndPlace, TaskModel, norm3, quat_x
+from atvs_study.operators.pick_and_place import PickAndPlace
 from atvs_study.operators.sticks import GUIDE_AXES, TipStickLayout, tip_axes
+from atvs_study.operators.task_model import Decision, Percept, TaskModel, norm3, quat_x
 from sims.base import Observation, Scene
 
 _BUTTON_INDEX = {name: i for i, name in enumerate(BUTTONS)}

@@ -21,9 +21,12 @@ trial's `TaskGoal` say where logs come from and go to::
   stays manual) unless the task is built with ``automate_grip=True`` (the `autonomous`
   mode), in which case the automation closes and opens the claws.
 
-The chosen log is the one nearest the tip among the logs in the source region that are
-not yet delivered; a log counts as delivered when it rests in the target region, is not
-held, and was not there when the trial began. ``done`` when ``goal.logs`` are delivered.
+The chosen log is the one nearest the tip among the logs in the source region that the
+cycle has not placed yet; a log counts as placed when it lies in the target region and is
+not held (`atvs_study.delivery.placed`, the trial's rule before it waits for the log to
+settle) and was not there when the trial began. ``done`` when ``goal.logs`` are placed.
+Whether the trial counts a log as delivered is the trial monitor's business (it writes
+the ``delivered`` event); the cycle moves on as soon as the log is placed.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import numpy as np
 from atvs_study.command import Event
 from atvs_study.control.planner import Carried, Planner, PlannerConfig
 from atvs_study.control.trajectory import closest_point, point_at, segment_index, vnorm
+from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
 from atvs_study.tasks.grapple import axis_error, grapple_frame, rotate, within_limits
@@ -91,13 +95,7 @@ class WorkCycle:
         self.config = config or TaskConfig()
         self.source = scene.region(goal.source)
         self.target = scene.region(goal.target)
-        # the target box as floats for `_in_target`: the trial monitor's rule (the centre
-        # inside, no margin), so the cycle does not call a log delivered that the trial
-        # does not count (a log on a pole top 2 cm above store B did, and nobody moved it)
-        self._target_box = (
-            tuple(float(c) for c in np.asarray(self.target.center, dtype=float)),
-            tuple(float(h) for h in np.asarray(self.target.half_size, dtype=float)),
-        )
+        self._target_box = TargetBox.of(self.target)
         self.planner = Planner(
             scene,
             PlannerConfig(clearance=self.config.clearance, style=self.config.planner_style),
@@ -119,7 +117,7 @@ class WorkCycle:
         self._t_prev: float | None = None
         self._tip_prev: np.ndarray | None = None
         self._initial: set[int] | None = None
-        self._delivered: set[int] = set()
+        self._placed: set[int] = set()  # placed by this cycle (not there at the start)
         self._pick_log = -1
 
     # -- Task interface ----------------------------------------------------------------
@@ -131,11 +129,12 @@ class WorkCycle:
 
     @property
     def done(self) -> bool:
-        return len(self._delivered) >= self.goal.logs
+        return len(self._placed) >= self.goal.logs
 
     @property
-    def delivered(self) -> int:
-        return len(self._delivered)
+    def placed(self) -> int:
+        """Logs this cycle has placed in the target (`atvs_study.delivery.placed`)."""
+        return len(self._placed)
 
     @property
     def running(self) -> bool:
@@ -176,13 +175,10 @@ class WorkCycle:
             speed = vnorm(obs.tip - self._tip_prev) / dt
         self._t_prev, self._tip_prev = t, obs.tip.copy()
         events: list[Event] = []
-        in_target = self._in_target(obs)
+        in_target = placed(obs.log_pos, obs.held, self._target_box)
         if self._initial is None:
             self._initial = set(in_target)
-        for i in in_target:
-            if i not in self._initial and i not in self._delivered:
-                self._delivered.add(i)
-                events.append(Event(t=t, kind="delivered", detail=f"log{i}", value=float(i)))
+        self._placed.update(i for i in in_target if i not in self._initial)
         state = self._state
         if state == "no_log" and self._choose_log(obs) >= 0:  # one came to lie where it can
             events += self._enter("to_pick", obs, t)  # be fetched (`_choose_log`)
@@ -395,7 +391,7 @@ class WorkCycle:
         free = [
             i
             for i, p in enumerate(pos)
-            if i not in self._delivered
+            if i not in self._placed
             and i not in obs.held
             and not self.target.contains(p, margin=0.0)
         ]
@@ -403,16 +399,6 @@ class WorkCycle:
         if not pool:
             return -1
         return min(pool, key=lambda i: float(np.linalg.norm(pos[i] - obs.tip)))
-
-    def _in_target(self, obs: Observation) -> list[int]:
-        # `Box.contains(p)` on plain floats (the same operations), every period
-        (cx, cy, cz), (hx, hy, hz) = self._target_box
-        held = obs.held
-        return [
-            i
-            for i, (x, y, z) in enumerate(obs.log_pos.tolist())
-            if i not in held and abs(x - cx) <= hx and abs(y - cy) <= hy and abs(z - cz) <= hz
-        ]
 
     def _radius(self, i: int) -> float:
         r = self.scene.log_radius

@@ -4,6 +4,7 @@ start, interrupt and resume."""
 import numpy as np
 import pytest
 
+from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.modes import make_arbiter
 from atvs_study.operators.base import OperatorInput
@@ -19,8 +20,10 @@ def test_completes_the_loader_task():
     for s in ("grab", "to_place:up", "to_place:move", "to_place:down", "release"):
         assert s in states
     assert all(r.cmd.authority == 0.0 for r in recs)
-    log = next(int(e.value) for r in recs for e in r.cmd.events if e.kind == "delivered")
-    assert system.scene().region("store_b").contains(recs[-1].obs.log_pos[log])
+    assert not any(e.kind == "delivered" for r in recs for e in r.cmd.events)  # the monitor's
+    store_b = system.scene().region("store_b")
+    (log,) = placed(recs[-1].obs.log_pos, recs[-1].obs.held, TargetBox.of(store_b))
+    assert arb.task.placed == 1 and store_b.contains(recs[-1].obs.log_pos[log])
 
 
 def test_completes_the_forwarder_bunk_log_bunk_cycle():
@@ -29,16 +32,17 @@ def test_completes_the_forwarder_bunk_log_bunk_cycle():
     arb = make_arbiter(system, "autonomous", {"speed": 0.8, "accel": 0.6}, goal=goal)
     recs = run(system, arb, Scripted(), 200.0, until=lambda r: arb.done)
     assert arb.done, f"stopped in {arb.state}"
-    kinds = [(e.kind, e.detail) for r in recs for e in r.cmd.events]
-    delivered = [d for k, d in kinds if k == "delivered"]
-    assert len(delivered) == 2
-    # after the first delivery the crane went bunk → log → bunk
-    first = kinds.index(("delivered", delivered[0]))
-    rest = [d.split(":")[0] for k, d in kinds[first:] if k == "task_state"]
-    assert rest.index("to_pick") < rest.index("grab") < rest.index("to_place")
     bunk = system.scene().region("bunk")
-    for d in delivered:
-        assert bunk.contains(recs[-1].obs.log_pos[int(d[3:])], margin=0.02)
+    box = TargetBox.of(bunk)
+    on_bunk = [placed(r.obs.log_pos, r.obs.held, box) for r in recs]
+    assert arb.task.placed == 2 and len(on_bunk[-1]) == 2
+    # after the first log was placed the crane went bunk → log → bunk
+    first = next(k for k, logs in enumerate(on_bunk) if logs)
+    events = [e for r in recs[first:] for e in r.cmd.events]
+    rest = [e.detail.split(":")[0] for e in events if e.kind == "task_state"]
+    assert rest.index("to_pick") < rest.index("grab") < rest.index("to_place")
+    for i in on_bunk[-1]:
+        assert bunk.contains(recs[-1].obs.log_pos[i], margin=0.02)
 
 
 def test_sticks_are_ignored_and_interrupt_holds_still_until_resumed():

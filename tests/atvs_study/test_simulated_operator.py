@@ -8,7 +8,6 @@ import pytest
 from atvs_study.goal import TaskGoal
 from atvs_study.operators.base import AXES, BUTTONS, OperatorInput
 from atvs_study.operators.motor import OperatorParams, reaction_time, submovement
-from atvs_study.operators.plan import GoToPoint, alignment_error
 from atvs_study.operators.population import (
     SKILL_PROFILE,
     draw_population,
@@ -18,6 +17,7 @@ from atvs_study.operators.replay_operator import ReplayExhausted, ReplayOperator
 from atvs_study.operators.scripted import ScriptedOperator, Segment
 from atvs_study.operators.simulated import Role, SimulatedOperator, make_simulated_operator
 from atvs_study.operators.sticks import TipStickLayout
+from atvs_study.operators.task_model import GoToPoint, alignment_error
 from sims.base import Observation
 
 DT = 0.01
@@ -381,7 +381,7 @@ def test_the_operator_sees_a_log_as_delivered_as_the_trial_monitor_does():
     # for the operator: it goes back for it instead of calling the trial done
     import dataclasses
 
-    from atvs_study.operators.plan import PickAndPlace
+    from atvs_study.operators.pick_and_place import PickAndPlace
 
     system, _ = _loader_and_modes()
     view = system.read()

@@ -164,15 +164,48 @@ def test_a_log_left_beside_the_target_is_fetched_when_the_source_is_empty():
 
 def test_the_cycle_counts_a_delivery_as_the_trial_monitor_does():
     # the monitor counts a log whose centre lies inside the target; a log 1 cm above store
-    # B (on a pole top) is not delivered for either, so the cycle fetches it again
+    # B (on a pole top) is not delivered for either, so the cycle fetches it again. The
+    # same observations go to the cycle and to a trial monitor.
+    from atvs_study.command import Command
+    from atvs_study.loop import StepRecord
+    from atvs_study.monitor import TrialMonitor
+    from atvs_study.protocol import TaskSpec
+
     cycle, obs, scene = _cycle_and_view()
     a, b = scene.region("store_a"), scene.region("store_b")
     start = _with_logs(obs, np.array([a.center[0], 0.0, a.center[2]]))
-    cycle.update(start, 0.0)
+    task = TaskSpec(goal=cycle.goal, time_limit=10.0, settle_time=0.05, rest_speed=0.05)
+    written: list[tuple[float, str, str]] = []
+
+    class Events:
+        def write(self, t, kind, detail="", value=None):
+            written.append((t, kind, detail))
+
+    monitor = TrialMonitor(
+        spec=cycle.spec, scene=scene, task=task, period=0.01, events=Events(), first=start
+    )
+    n = len(cycle.spec.joints)
+
+    def both(view, k: int) -> None:
+        t = round(k * 0.01, 9)
+        cycle.update(view, t)
+        cmd = Command.direct(np.zeros(n))
+        monitor.update(StepRecord(k, t, view, OperatorInput.neutral(), cmd, np.zeros(n)))
+
+    both(start, 0)
     cycle.start(start, 0.0)
     on_top = np.array([b.center[0], 0.0, b.center[2] + b.half_size[2] + 0.01])
-    cycle.update(_with_logs(obs, on_top), 0.01)
-    assert cycle.delivered == 0 and not cycle.done
+    for k in range(1, 11):  # at rest on the pole top for 0.1 s, twice the settle time
+        both(_with_logs(obs, on_top), k)
+    assert cycle.placed == 0 and not cycle.done
+    assert monitor.delivered == 0 and not monitor.success
     assert cycle._choose_log(_with_logs(obs, on_top)) == 0
-    cycle.update(_with_logs(obs, on_top - np.array([0.0, 0.0, 0.02])), 0.02)
-    assert cycle.delivered == 1 and cycle.done
+    inside = on_top - np.array([0.0, 0.0, 0.02])
+    for k in range(11, 21):
+        both(_with_logs(obs, inside), k)
+    assert cycle.placed == 1 and cycle.done
+    assert monitor.delivered == 1 and monitor.success
+    # the cycle counts the log as placed at once; the monitor delivers it once it has
+    # rested for the settle time (periods 12–16: the move into the store was fast), and it
+    # alone writes the event
+    assert [w for w in written if w[1] == "delivered"] == [(0.16, "delivered", "log0")]

@@ -1,147 +1,30 @@
-"""The simulated operator's task model: what it perceives (`Percept`), what it wants
-(`Decision`), and its plan of the pick-and-place cycle in tip space (`PickAndPlace`), with
-the geometry that plan needs.
+"""The simulated operator's plan of the pick-and-place cycle in tip space (`PickAndPlace`)
+and the geometry only that plan needs. It implements `atvs_study.operators.task_model.TaskModel`;
+which logs lie in the target is `atvs_study.delivery.placed`, the trial's own rule.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Protocol
 
 import numpy as np
 
+from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.operators.motor import OperatorParams
 from atvs_study.operators.sticks import TipStickLayout
+from atvs_study.operators.task_model import (
+    Decision,
+    Percept,
+    drive_toward,
+    line_angle,
+    norm3,
+    quat_x,
+)
 from atvs_study.tasks.placement import place_xy
 from sims.base import Observation, Scene
-
-
-@dataclass(frozen=True, slots=True)
-class Percept:
-    """What the operator has perceived: a delayed view and speeds estimated from it."""
-
-    view: Observation
-    tip_vel: np.ndarray
-    grapple_vel: np.ndarray
-    claw_rate: float
-    dt: float
-
-
-@dataclass(frozen=True, slots=True)
-class Decision:
-    """What the operator wants now: tip velocity (m/s), rotator rate, buttons to hold."""
-
-    v_tip: np.ndarray
-    rotate: float = 0.0
-    buttons: frozenset[str] = frozenset()
-    phase: str = ""
-    moving: bool = False  # the phase expects the crane to move (used for stall detection)
-
-    @staticmethod
-    def idle(phase: str = "") -> Decision:
-        return Decision(v_tip=np.zeros(3), phase=phase)
-
-
-class TaskModel(Protocol):
-    """The operator's idea of what to do next, given what it has perceived."""
-
-    def decide(self, p: Percept) -> Decision: ...
-
-
-def drive_toward(
-    error: np.ndarray, params: OperatorParams, layout: TipStickLayout, *, min_speed: float = 0.0
-) -> np.ndarray:
-    """Tip velocity for a position ``error``: proportional, capped at the preferred speed.
-
-    The smaller of the horizontal and vertical parts is scaled by ``coordination`` so a
-    less coordinated operator moves one direction at a time (curved, longer paths).
-    ``min_speed`` keeps a downward move going near its end (pressing a load down onto a
-    support): the vertical part, when it points down, is at least that fast; small
-    horizontal corrections stay proportional (inflating them makes the grapple hunt).
-    """
-    g = params.gain
-    vx, vy, vz = g * float(error[0]), g * float(error[1]), g * float(error[2])
-    h, z = math.hypot(vx, vy), abs(vz)
-    if h > 0 and z > 0:
-        if h >= z:
-            vz *= params.coordination
-        else:
-            vx *= params.coordination
-            vy *= params.coordination
-    cap = params.speed * layout.tip_speed
-    n = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if n > cap:
-        k = cap / n
-        vx, vy, vz = vx * k, vy * k, vz * k
-    if min_speed > 0 and vz < 0 and -vz < min_speed:
-        vz = -min_speed
-    return np.array([vx, vy, vz])
-
-
-class GoToPoint:
-    """Drive the tip to ``target(t)`` (a moving or stepping point): for tests and warm-ups."""
-
-    def __init__(
-        self,
-        target: Callable[[float], np.ndarray],
-        params: OperatorParams,
-        layout: TipStickLayout,
-    ) -> None:
-        self.target = target
-        self.params = params
-        self.layout = layout
-
-    def decide(self, p: Percept) -> Decision:
-        error = np.asarray(self.target(p.view.t), dtype=float) - p.view.tip
-        return Decision(v_tip=drive_toward(error, self.params, self.layout), phase="track")
-
-
-def quat_x(q: np.ndarray) -> tuple[float, float, float]:
-    """The body x axis of unit quaternion ``q`` = (w, x, y, z), in the world frame."""
-    w, x, y, z = q.tolist()
-    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y))
-
-
-def _line_angle(
-    g: tuple[float, float, float], lg: tuple[float, float, float], a: tuple[float, float, float]
-) -> float:
-    """Signed angle about unit ``a`` from line ``g`` to line ``lg`` (both projected onto the
-    plane normal to ``a``), modulo a half turn: in (−π/2, π/2]."""
-    ax, ay, az = a
-    d = g[0] * ax + g[1] * ay + g[2] * az
-    gx, gy, gz = g[0] - ax * d, g[1] - ay * d, g[2] - az * d
-    d = lg[0] * ax + lg[1] * ay + lg[2] * az
-    lx, ly, lz = lg[0] - ax * d, lg[1] - ay * d, lg[2] - az * d
-    if gx * gx + gy * gy + gz * gz < 1e-18 or lx * lx + ly * ly + lz * lz < 1e-18:
-        return 0.0
-    cross = (gy * lz - gz * ly) * ax + (gz * lx - gx * lz) * ay + (gx * ly - gy * lx) * az
-    angle = math.atan2(cross, gx * lx + gy * ly + gz * lz)
-    if angle > math.pi / 2:
-        angle -= math.pi
-    elif angle <= -math.pi / 2:
-        angle += math.pi
-    return angle
-
-
-def alignment_error(grapple_quat: np.ndarray, log_quat: np.ndarray, axis: np.ndarray) -> float:
-    """Signed angle (rad) about ``axis`` from the grapple's x axis to the log's long axis.
-
-    Logs and grapple jaws are symmetric under a half turn, so the result is in
-    (−π/2, π/2]. Both long axes are taken as their bodies' x axes (both simulators: a
-    log is a capsule/box along its x; the forwarder's claws hinge about the grapple's x
-    and so hold a log along it; the loader's head holds it along its x).
-    """
-    a = np.asarray(axis, dtype=float)
-    n = float(np.linalg.norm(a))
-    unit = (float(a[0]) / n, float(a[1]) / n, float(a[2]) / n)
-    g = quat_x(np.asarray(grapple_quat, dtype=float))
-    lg = quat_x(np.asarray(log_quat, dtype=float))
-    return _line_angle(g, lg, unit)
-
 
 _SEGMENT_SAMPLES = np.linspace(0.0, 1.0, 16)[:, None, None]
 
@@ -170,11 +53,6 @@ def _segment_blocked(
     inside = np.abs(points - centers) <= pad  # (16, n, 3)
     hit = inside[..., 0] & inside[..., 1] & inside[..., 2]
     return bool(np.any(hit[:, ~ends_in]))
-
-
-def norm3(v: np.ndarray) -> float:
-    x, y, z = v.tolist()
-    return math.sqrt(x * x + y * y + z * z)
 
 
 _NONE: frozenset[str] = frozenset()
@@ -253,6 +131,7 @@ class PickAndPlace:
         self._t_center = np.asarray(self.target.center, dtype=float)
         self._t_half = np.asarray(self.target.half_size, dtype=float)
         self._t_floor = float(self._t_center[2] - self._t_half[2])
+        self._target_box = TargetBox.of(self.target)
         ra = np.asarray(layout.rotator_axis, dtype=float)
         self._rot_axis = tuple(float(x) for x in ra / np.linalg.norm(ra))
         self._t_axis = (1.0, 0.0, 0.0) if self._t_half[0] >= self._t_half[1] else (0.0, 1.0, 0.0)
@@ -284,14 +163,9 @@ class PickAndPlace:
         return min(self._obstacle_top + c.carry_clearance + below, top)
 
     def _in_target(self, view: Observation) -> set[int]:
-        pos = view.log_pos
-        if not len(pos):
-            return set()
-        # the trial monitor's rule: the centre inside the target (a log left on a pole top
-        # just above the store is not in it, and is fetched again)
-        away = np.abs(pos - self._t_center) > self._t_half
-        inside = np.flatnonzero(~(away[:, 0] | away[:, 1] | away[:, 2])).tolist()
-        return {i for i in inside if i not in view.held}
+        # the trial's rule (`atvs_study.delivery`): a log left on a pole top just above
+        # the store is not in it, and is fetched again
+        return set(placed(view.log_pos, view.held, self._target_box))
 
     def _place_xy(self, i: int | None) -> np.ndarray:
         """Where to set log ``i`` down in the target (x, y), as the automation does
@@ -404,13 +278,13 @@ class PickAndPlace:
 
     def _rotate_to(self, view: Observation, i: int) -> float:
         """Rotator rate turning the open grapple's jaws along log ``i``."""
-        err = _line_angle(quat_x(view.grapple_quat), quat_x(view.log_quat[i]), self._rot_axis)
+        err = line_angle(quat_x(view.grapple_quat), quat_x(view.log_quat[i]), self._rot_axis)
         return self._rotator_rate(err)
 
     def _rotate_along_target(self, view: Observation) -> float:
         """Rotator rate turning the held log along the target region's long axis."""
         q = view.log_quat[self.log] if self.log is not None else view.grapple_quat
-        return self._rotator_rate(_line_angle(quat_x(q), self._t_axis, self._rot_axis))
+        return self._rotator_rate(line_angle(quat_x(q), self._t_axis, self._rot_axis))
 
     def _rotator_rate(self, err: float) -> float:
         cap = self.params.speed * self.layout.rotator_speed
