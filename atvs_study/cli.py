@@ -10,8 +10,12 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from importlib import import_module
+from typing import TYPE_CHECKING
 
 from atvs_study.errors import UserError
+
+if TYPE_CHECKING:
+    from atvs_study.cli_run import CollaboratorsFor
 
 
 def _analyze(args: argparse.Namespace) -> int:
@@ -32,7 +36,7 @@ def _lazy(target: str) -> Callable[[argparse.Namespace], int]:
     return handler
 
 
-_run = _lazy("atvs_study.runner:cli_run")
+_run = _lazy("atvs_study.cli_run:cli_run")
 _dry_run = _lazy("atvs_study.dryrun:cli_dry_run")
 _validate = _lazy("atvs_study.protocol:cli_validate")
 _replay = _lazy("atvs_study.replay:cli_replay")
@@ -117,12 +121,23 @@ def _choose_gl_backend() -> None:
         os.environ["MUJOCO_GL"] = "egl"
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(
+    argv: Sequence[str] | None = None, *, run_collaborators: CollaboratorsFor | None = None
+) -> int:
+    """The command line. ``run_collaborators`` gives ``atvs run`` its operator, display,
+    clock … instead of the participant window and devices (tests, demos)."""
     args = build_parser().parse_args(argv)
     if args.command in ("run", "bench"):  # the commands that open the participant window
         _choose_gl_backend()
+    handler = args.handler
+    if args.command == "run" and run_collaborators is not None:
+        from atvs_study.cli_run import cli_run
+
+        def handler(run_args: argparse.Namespace) -> int:
+            return cli_run(run_args, run_collaborators)
+
     try:
-        return int(args.handler(args))
+        return int(handler(args))
     except UserError as err:
         print(f"atvs {args.command}: {err}", file=sys.stderr)
         return err.exit_code

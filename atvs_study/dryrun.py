@@ -2,7 +2,7 @@
 
 ``atvs dry-run PROTOCOL --participants N --jobs J --seed S`` draws N simulated people
 from the seeded population (`atvs_study.operators.population`), then runs each one's
-session through `atvs_study.runner.run_session` — the same planning, counterbalancing,
+session through `atvs_study.session_runner.run_session` — the same planning, counterbalancing,
 recording and resume as ``atvs run`` — with no window and an as-fast clock.
 
 Sessions are independent: a participant's operators, trial seeds and questionnaire
@@ -42,11 +42,11 @@ from atvs_study.operators.base import AXES, Operator, OperatorInput
 from atvs_study.operators.population import SimulatedParticipant, draw_population
 from atvs_study.protocol import Protocol, load_protocol
 from atvs_study.questionnaire import TLX_SCALES
-from atvs_study.session import SessionPlan, plan_session
+from atvs_study.session_plan import SessionPlan, plan_session
 from sims.base import Observation
 
 if TYPE_CHECKING:  # the runner imports the simulators; workers load it when they run
-    from atvs_study.runner import TrialContext
+    from atvs_study.run_context import TrialContext
 
 SESSION = "s1"
 
@@ -61,7 +61,7 @@ class DryRunSummary:
     seconds: float  # wall time of this call
 
 
-class _Labelled:
+class _Labelled(Operator):
     """Wraps an operator to name it ``simulated:<skill>`` in ``trial.json``."""
 
     def __init__(self, inner: Operator, label: str) -> None:
@@ -150,22 +150,25 @@ def _run_participant(
     protocol_path: str, person: SimulatedParticipant, out: str, resume: bool, rerun: bool = False
 ):
     """One simulated participant's whole session (runs in a worker process)."""
-    from atvs_study.runner import run_session
+    from atvs_study.run_context import SessionCollaborators
+    from atvs_study.session_runner import run_session
 
     protocol = load_protocol(protocol_path)
     result = run_session(
         protocol,
         person.id,
+        SessionCollaborators(
+            operator_factory=operator_factory(person, protocol.task.goal),
+            questionnaire=SimulatedTLX(
+                person,
+                _session_dir(protocol, Path(out), person.id),
+                plan_session(protocol, person.id, SESSION),
+            ),
+            rerun=rerun,
+        ),
         out=out,
         session=SESSION,
         resume=resume,
-        operator_factory=operator_factory(person, protocol.task.goal),
-        questionnaire=SimulatedTLX(
-            person,
-            _session_dir(protocol, Path(out), person.id),
-            plan_session(protocol, person.id, SESSION),
-        ),
-        rerun=rerun,
     )
     return person.id, result.done, result.planned
 

@@ -24,7 +24,7 @@ from atvs_study.bench.measure import (
 )
 from atvs_study.bench.protocols import write_protocol
 from atvs_study.layout import SAMPLES_PARQUET, TRIAL_FILE
-from atvs_study.operators.base import AXES, N_AXES, N_BUTTONS, OperatorInput
+from atvs_study.operators.base import AXES, N_AXES, N_BUTTONS, Operator, OperatorInput
 from sims.base import Observation
 
 
@@ -86,7 +86,7 @@ class _TimedDisplay:
         self.inner.close()
 
 
-class ProbeOperator:
+class ProbeOperator(Operator):
     """Scripted sticks for the interactive run: smooth sweeps, then hands off from
     ``quiet_from``, then a step of ``value`` on ``axis`` from step ``inject`` on.
     Keeps the guidance it was handed at every control step."""
@@ -133,7 +133,8 @@ def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress
     import sims
     from atvs_study.clock import RealTimeClock
     from atvs_study.protocol import load_protocol
-    from atvs_study.runner import run_session
+    from atvs_study.run_context import SessionCollaborators
+    from atvs_study.session_runner import run_session
 
     progress.step(f"{name}: interactive loop, {cfg.interactive_seconds:g} s real time")
     path = write_protocol(
@@ -164,12 +165,14 @@ def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress
         result = run_session(
             protocol,
             "P01",
+            SessionCollaborators(
+                operator_factory=lambda ctx: probe,
+                display=display,
+                clock=clock,
+                system_factory=lambda _name: system,
+                interactive=False,
+            ),
             out=tmp / "interactive" / name,
-            operator_factory=lambda ctx: probe,
-            display=display,
-            clock=clock,
-            system_factory=lambda _name: system,
-            interactive=False,
         )
     trial = result.trials[0]
     meta = json.loads((trial.dir / TRIAL_FILE).read_text(encoding="utf-8"))

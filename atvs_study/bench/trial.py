@@ -24,7 +24,7 @@ class Pilot:
 
 def load_pilot(system: System, cfg: BenchConfig) -> Pilot:
     from atvs_study.protocol import check_against_system, load_protocol
-    from atvs_study.runner import loop_config
+    from atvs_study.trial_runner import loop_config
 
     protocol = load_protocol(cfg.protocols_dir / PILOTS[system.spec.name])
     scenarios = check_against_system(protocol, system)

@@ -50,12 +50,50 @@ class Operator(Protocol):
 
     ``guidance`` is the force the mode asks to render on the sticks, shape (2, 2):
     per stick (left, right) an x/y force, normalised to −1..1 of the device's range.
+
+    Only `act` is required. What a device may offer besides is declared here with the
+    default of an operator that has none of it; an operator subclasses `Operator` to get
+    the defaults and overrides what it has, so the runner never probes for attributes.
     """
+
+    # ``trial.json``'s ``operator`` field when set (``simulated:expert``, ``scripted``);
+    # else the first word of `description`, else the class name (`operator_label`).
+    label: str = ""
+    # What it is, for people and the log: ``joystick (Logitech …; force feedback: …)``.
+    description: str = ""
+    # How guidance force reaches the hand, per device (``rumble``, ``constant``); the
+    # window labels the guidance arrows with it. Empty: not rendered on a device.
+    feedback_kinds: tuple[str, ...] = ()
 
     def act(self, view: Observation, guidance: np.ndarray, t: float) -> OperatorInput: ...
 
+    @property
+    def connected(self) -> bool:
+        """Every device it needs is there; polled at the frame rate, False pauses the trial."""
+        return True
 
-class NullOperator:
+    def stop_feedback(self) -> None:
+        """Zero the force on the sticks (a trial ended or paused)."""
+
+    def menu_events(self) -> list[str]:
+        """Device input as window events (``"up"``, ``"confirm"`` …) for the screens
+        between trials; combined with the window's own."""
+        return []
+
+    def disconnect(self) -> None:
+        """Release the devices (end of the session)."""
+
+
+def operator_label(operator: Operator) -> str:
+    """``joystick``, ``keyboard``, ``simulated:<skill>`` … for ``trial.json``."""
+    if operator.label:
+        return operator.label
+    if operator.description:
+        return operator.description.split(" ")[0]
+    return type(operator).__name__
+
+
+class NullOperator(Operator):
     """Never touches the sticks (autonomous runs, tests)."""
 
     def act(self, view: Observation, guidance: np.ndarray, t: float) -> OperatorInput:

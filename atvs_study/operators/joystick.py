@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, OperatorInput
+from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, Operator, OperatorInput
 from atvs_study.operators.haptics import ForceFeedback, NullFeedback, open_feedback, sdl_library
 from sims.base import Observation
 
@@ -266,7 +266,7 @@ class CalibrationCheck:
 # --- the operator ---------------------------------------------------------------------------
 
 
-class JoystickOperator:
+class JoystickOperator(Operator):
     """`Operator` on pygame joysticks; a context manager (connect on enter, release on exit).
 
     ``feedback`` builds the force rendering for a pygame joystick (default: the best the

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, OperatorInput
+from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, Operator, OperatorInput
 from sims.base import Observation
 
 # logical axis -> (key name for −, key name for +); names as pygame.key.key_code knows them
@@ -57,7 +57,7 @@ class KeyRamp:
             raise ValueError("rise and fall must be > 0 seconds")
 
 
-class KeyboardOperator:
+class KeyboardOperator(Operator):
     """`Operator` on the keyboard. ``pressed(key_name) -> bool`` reads a key (default:
     pygame's keyboard state, pumped on every `act`); tests pass a function of their own."""
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from atvs_study.operators.base import AXES, BUTTONS, OperatorInput
+from atvs_study.operators.base import AXES, BUTTONS, Operator, OperatorInput
 from sims.base import Observation
 
 
@@ -18,7 +18,7 @@ class ReplayExhausted(RuntimeError):
     """The loop asked for more steps than the log holds."""
 
 
-class ReplayOperator:
+class ReplayOperator(Operator):
     """Returns row ``k`` of the logged input on the ``k``-th call.
 
     Each call checks that the loop's time matches the logged time of that row within

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, OperatorInput
+from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, Operator, OperatorInput
 from sims.base import Observation
 
 
@@ -33,7 +33,7 @@ class Segment:
                 raise ValueError(f"Segment: unknown button {name!r}; buttons are {BUTTONS}")
 
 
-class ScriptedOperator:
+class ScriptedOperator(Operator):
     """Plays ``segments`` by simulated time; overlapping segments add (axes clipped to ±1)
     and OR their buttons. Outside every segment the sticks are neutral.
 

@@ -47,7 +47,7 @@ from enum import StrEnum
 import numpy as np
 
 from atvs_study.goal import TaskGoal
-from atvs_study.operators.base import BUTTONS, N_AXES, OperatorInput
+from atvs_study.operators.base import BUTTONS, N_AXES, Operator, OperatorInput
 from atvs_study.operators.motor import OperatorParams, reaction_time, submovement
 from atvs_study.operators.pick_and_place import PickAndPlace
 from atvs_study.operators.sticks import GUIDE_AXES, TipStickLayout, tip_axes
@@ -92,7 +92,7 @@ class _Buttons:
     pulses: dict[str, tuple[float, float]] = field(default_factory=dict)  # (from, to)
 
 
-class SimulatedOperator:
+class SimulatedOperator(Operator):
     """A person behind the `Operator` interface (see the module docstring for the model).
 
     ``onsets`` lists the times of submovement onsets and ``interventions`` the

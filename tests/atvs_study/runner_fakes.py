@@ -6,15 +6,18 @@ held while the claw is nearly closed around it and follows the grapple; released
 stays. Regions: ``source`` around x = 0, ``target`` around x = 2; passing the pole at
 x = 1 reports a contact. Deterministic for a seed (the seed jitters the log positions).
 
-Run as ``python -m tests.atvs_study.runner_fakes run …`` it is the ``atvs`` command with
-this system registered and ``ATVS_RUN_HOOKS`` pointing at `hooks` (scripted operator,
-scripted automation, no window, a real-time clock ``ATVS_TEST_SPEED`` times faster).
+Run as ``python -m tests.atvs_study.runner_fakes [--speed S] [--progress FILE] run …`` it
+is the ``atvs`` command with this system registered and `collaborators` in place of the
+window and devices (scripted operator, scripted automation, no window, a real-time clock
+``S`` times faster, progress lines appended to ``FILE``).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,8 +25,9 @@ import numpy as np
 import sims
 from atvs_study.clock import AsFastClock, RealTimeClock
 from atvs_study.command import Command, Event
-from atvs_study.operators.base import N_AXES, N_BUTTONS, OperatorInput
-from atvs_study.runner import RunHooks, TrialContext
+from atvs_study.operators.base import N_AXES, N_BUTTONS, Operator, OperatorInput
+from atvs_study.protocol import Protocol
+from atvs_study.run_context import SessionCollaborators, TrialContext
 from sims.base import (
     Box,
     Contact,
@@ -223,7 +227,7 @@ def arbiter_factory(system: object, condition: object, goal: object, seed: int) 
     return PickAndPlace(system, condition, goal, seed)
 
 
-class ScriptedOperator:
+class ScriptedOperator(Operator):
     """Deterministic stick motion; optionally appends ``"<tag> <t>"`` for each step to
     ``progress`` (so a kill test knows how far a trial got) and, from ``unplug_at``,
     reports ``connected`` False for ``unplug_polls`` polls."""
@@ -279,28 +283,37 @@ class FixedTLX:
         }
 
 
-def hooks(protocol: object) -> RunHooks:
-    """For ``ATVS_RUN_HOOKS``: scripted everything; env ATVS_TEST_SPEED, ATVS_TEST_PROGRESS."""
-    speed = float(os.environ.get("ATVS_TEST_SPEED", "0"))
-    progress = os.environ.get("ATVS_TEST_PROGRESS")
+def collaborators(
+    *, speed: float = 0.0, progress: str | None = None
+) -> Callable[[Protocol], SessionCollaborators]:
+    """For ``atvs run`` (`atvs_study.cli.main`): scripted everything; a real-time clock
+    ``speed`` times faster (0: as fast as possible), progress lines to ``progress``."""
 
     def operator_factory(ctx: TrialContext) -> ScriptedOperator:
         return ScriptedOperator(progress=progress, tag=f"{ctx.trial.index} {ctx.attempt}")
 
-    return RunHooks(
-        operator_factory=operator_factory,
-        clock=RealTimeClock(speed=speed) if speed > 0 else AsFastClock(),
-        arbiter_factory=arbiter_factory,
-        questionnaire=FixedTLX(),
-    )
+    def make(protocol: Protocol) -> SessionCollaborators:
+        return SessionCollaborators(
+            operator_factory=operator_factory,
+            clock=RealTimeClock(speed=speed) if speed > 0 else AsFastClock(),
+            arbiter_factory=arbiter_factory,
+            questionnaire=FixedTLX(),
+        )
+
+    return make
 
 
 def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="runner_fakes")
+    parser.add_argument("--speed", type=float, default=0.0)
+    parser.add_argument("--progress")
+    options, rest = parser.parse_known_args(argv)
     register()
-    os.environ["ATVS_RUN_HOOKS"] = "tests.atvs_study.runner_fakes:hooks"
     from atvs_study.cli import main as atvs_main
 
-    return atvs_main(argv)
+    return atvs_main(
+        rest, run_collaborators=collaborators(speed=options.speed, progress=options.progress)
+    )
 
 
 register()

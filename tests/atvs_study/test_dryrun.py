@@ -370,7 +370,8 @@ def test_a_trial_does_not_depend_on_where_the_trial_before_left_the_machine(tmp_
     from atvs_study.dryrun import operator_factory
     from atvs_study.operators.population import draw_population
     from atvs_study.protocol import load_protocol
-    from atvs_study.runner import run_session
+    from atvs_study.run_context import SessionCollaborators
+    from atvs_study.session_runner import run_session
 
     path = tmp_path / "forwarder.toml"
     path.write_text(FORWARDER_PROTOCOL)
@@ -381,11 +382,13 @@ def test_a_trial_does_not_depend_on_where_the_trial_before_left_the_machine(tmp_
         run_session(
             protocol,
             "S01",
+            SessionCollaborators(
+                operator_factory=operator_factory(person, protocol.task.goal),
+                clock=AsFastClock(),
+                system_factory=lambda _name: system,
+                interactive=False,
+            ),
             out=out,
-            operator_factory=operator_factory(person, protocol.task.goal),
-            clock=AsFastClock(),
-            system_factory=lambda _name: system,
-            interactive=False,
         )
         return trial_folders(out / "forwarder-left-over")
 

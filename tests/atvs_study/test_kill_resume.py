@@ -60,17 +60,15 @@ def running(manifest: dict | None) -> tuple[int, int] | None:
 
 
 def start(tmp_path: Path, proto: Path, resume: bool) -> subprocess.Popen:
-    env = {
-        **os.environ,
-        "ATVS_TEST_SPEED": "8",
-        "ATVS_TEST_PROGRESS": str(tmp_path / "progress.txt"),
-        "PYTHONPATH": str(REPO),
-        "SDL_VIDEODRIVER": "dummy",
-    }
+    env = {**os.environ, "PYTHONPATH": str(REPO), "SDL_VIDEODRIVER": "dummy"}
     args = [
         sys.executable,
         "-m",
         "tests.atvs_study.runner_fakes",
+        "--speed",
+        "8",
+        "--progress",
+        str(tmp_path / "progress.txt"),
         "run",
         str(proto),
         "--participant",

@@ -23,7 +23,8 @@ from atvs_study.dryrun import operator_factory
 from atvs_study.operators.population import draw_population
 from atvs_study.protocol import load_protocol
 from atvs_study.replay import RESIM_GROUPS, resimulate
-from atvs_study.runner import run_session
+from atvs_study.run_context import SessionCollaborators
+from atvs_study.session_runner import run_session
 
 MODES = ("manual", "blending", "trajectory", "replanning", "guidance", "autonomous")
 SYSTEMS = ("loader2d-v1", "forwarder830-v1")
@@ -92,7 +93,12 @@ def sessions(tmp_path_factory) -> dict[str, Path]:
             operator = operator_factory(person, protocol.task.goal)  # as in dry runs
 
             # the participants' default: trial.rrd written at the end of every trial
-            result = run_session(protocol, person.id, out=root / "data", operator_factory=operator)
+            result = run_session(
+                protocol,
+                person.id,
+                SessionCollaborators(operator_factory=operator),
+                out=root / "data",
+            )
             assert result.complete and result.planned == len(MODES)
             done[system] = result.path
         return done[system]

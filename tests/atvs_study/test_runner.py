@@ -12,7 +12,8 @@ from atvs_study.cli import main
 from atvs_study.clock import RealTimeClock
 from atvs_study.display import NullDisplay
 from atvs_study.protocol import load_protocol
-from atvs_study.runner import HOOKS_ENV, run_session
+from atvs_study.run_context import SessionCollaborators
+from atvs_study.session_runner import run_session
 from tests.atvs_study import runner_fakes
 from tests.atvs_study.runner_fakes import FixedTLX, ScriptedOperator, arbiter_factory
 from tests.atvs_study.test_protocol import BASE
@@ -32,11 +33,13 @@ def protocol_file(tmp_path: Path, text: str = BASE) -> Path:
 
 
 def run(tmp_path, text=BASE, participant="P01", **kw):
+    """A session of the scripted crane; ``kw`` are `SessionCollaborators` fields."""
     kw.setdefault("operator_factory", lambda ctx: ScriptedOperator())
     kw.setdefault("arbiter_factory", arbiter_factory)
     kw.setdefault("questionnaire", FixedTLX())
     protocol = load_protocol(protocol_file(tmp_path, text))
-    return protocol, run_session(protocol, participant, out=tmp_path / "data", **kw)
+    kit = SessionCollaborators(**kw)
+    return protocol, run_session(protocol, participant, kit, out=tmp_path / "data")
 
 
 class RecordingDisplay:
@@ -159,21 +162,21 @@ def test_a_full_session_leaves_the_complete_data_layout(tmp_path):
     assert len(data.tlx) == 3
 
 
-def test_atvs_run_with_hooks_refuses_an_existing_session_and_resumes_a_complete_one(
-    tmp_path, monkeypatch, capsys
+def test_atvs_run_with_collaborators_refuses_an_existing_session_and_resumes_a_complete_one(
+    tmp_path, capsys
 ):
-    monkeypatch.setenv(HOOKS_ENV, "tests.atvs_study.runner_fakes:hooks")
+    kit = runner_fakes.collaborators()
     path = protocol_file(tmp_path)
     args = ["run", str(path), "--participant", "P03", "--out", str(tmp_path / "data")]
-    assert main(args) == 0
+    assert main(args, run_collaborators=kit) == 0
     assert "session complete" in capsys.readouterr().out
     sdir = tmp_path / "data" / "shuttle-study" / "P03" / "s1"
     snapshot = {p: p.read_bytes() for p in sdir.rglob("*") if p.is_file()}
-    assert main(args) == 2
+    assert main(args, run_collaborators=kit) == 2
     err = capsys.readouterr().err
     assert "already exists" in err and "--resume" in err
     assert {p: p.read_bytes() for p in sdir.rglob("*") if p.is_file()} == snapshot
-    assert main([*args, "--resume"]) == 0  # nothing left to run
+    assert main([*args, "--resume"], run_collaborators=kit) == 0  # nothing left to run
     manifest = json.loads((sdir / "session.json").read_text())
     assert manifest["attempts"] == {str(i): 1 for i in range(1, 10)} and manifest["runs"] == 2
 
@@ -218,11 +221,13 @@ def test_quitting_mid_trial_stops_the_session_and_resume_reruns_that_trial(tmp_p
     resumed = run_session(
         protocol,
         "P01",
+        SessionCollaborators(
+            operator_factory=lambda ctx: ScriptedOperator(),
+            arbiter_factory=arbiter_factory,
+            questionnaire=FixedTLX(),
+        ),
         out=tmp_path / "data",
         resume=True,
-        operator_factory=lambda ctx: ScriptedOperator(),
-        arbiter_factory=arbiter_factory,
-        questionnaire=FixedTLX(),
     )
     assert resumed.complete
     assert [t.index for t in resumed.trials] == list(range(killed.index, 10))
@@ -323,9 +328,10 @@ mode = "autonomous"
     result = run_session(
         protocol,
         "P01",
+        SessionCollaborators(
+            operator_factory=lambda ctx: ScriptedOperator(), display=NullDisplay()
+        ),
         out=tmp_path / "data",
-        operator_factory=lambda ctx: ScriptedOperator(),
-        display=NullDisplay(),
     )
     assert result.complete and result.trials[0].outcome == "timeout"
     table = pq.read_table(result.trials[0].dir / "samples.parquet")
@@ -337,7 +343,6 @@ def test_atvs_run_in_the_participant_window_headless(tmp_path, monkeypatch, caps
     """The real path of `atvs run`: pygame window (dummy video), keyboard, real time, TLX."""
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
-    monkeypatch.delenv(HOOKS_ENV, raising=False)
     window = pytest.importorskip("atvs_study.ui.window")
     polls = iter(range(10**9))
     real_poll = window.PygameDisplay.poll

@@ -11,7 +11,8 @@ from atvs_study.errors import UserError
 from atvs_study.layout import SAMPLES_PARQUET, SAMPLES_STREAM, session_dir
 from atvs_study.protocol import load_protocol
 from atvs_study.recording import EventLog, Recorder, write_json_atomic
-from atvs_study.session import SessionStore, plan_session, session_seed
+from atvs_study.session import SessionStore
+from atvs_study.session_plan import plan_session, session_seed
 from tests.atvs_study import runner_fakes
 from tests.atvs_study.test_protocol import BASE
 from tests.atvs_study.test_recording import JOINTS, N_LOGS, make_steps

@@ -1,0 +1,119 @@
+"""``atvs run``: a participant's session in the window, with the joystick or the keyboard.
+
+    atvs run PROTOCOL --participant ID [--session S] [--out DIR] [--resume]
+
+The command layer of `atvs_study.session_runner.run_session`: everything a person can
+get wrong is refused before a window or a device opens; then the participant window
+(`atvs_study.ui.window.PygameDisplay`), the input device the protocol's ``[input]``
+asks for (`atvs_study.operators.devices.open_operator`), a real-time clock and, with a
+joystick and ``[input].calibrate``, the stick check before the first trial.
+
+Tests and demos that want the command without the window or the devices pass
+``collaborators`` (`atvs_study.cli.main`), a function of the loaded protocol.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+from atvs_study.clock import RealTimeClock
+from atvs_study.errors import UserError
+from atvs_study.protocol import Protocol, load_protocol
+from atvs_study.run_context import SessionCollaborators, make_system
+from atvs_study.screens import Screens
+from atvs_study.session import SessionStore
+from atvs_study.session_plan import plan_session
+from atvs_study.session_runner import SessionResult, run_session
+
+CollaboratorsFor = Callable[[Protocol], SessionCollaborators]
+
+
+def cli_run(args: argparse.Namespace, collaborators: CollaboratorsFor | None = None) -> int:
+    """Run the session; ``collaborators`` replaces the window and devices (tests)."""
+    protocol = load_protocol(args.protocol)
+    plan_session(protocol, args.participant, args.session)
+    SessionStore.preflight(protocol, args.participant, args.session, args.out, args.resume)
+    if collaborators is not None:
+        result = _run(protocol, args, collaborators(protocol))
+    else:
+        result = _run_with_devices(protocol, args)
+    if result.complete:
+        print(f"atvs run: session complete — {result.path} ({result.planned} trials)")
+        return 0
+    print(
+        f"atvs run: session stopped ({result.stopped}); {result.done} of {result.planned} "
+        f"trials done in {result.path}. "
+        f"Continue with: atvs run {args.protocol} --participant {args.participant} "
+        f"--session {args.session} --out {args.out} --resume",
+        file=sys.stderr,
+    )
+    return 1
+
+
+def _run(
+    protocol: Protocol, args: argparse.Namespace, collaborators: SessionCollaborators
+) -> SessionResult:
+    return run_session(
+        protocol,
+        args.participant,
+        collaborators,
+        out=args.out,
+        session=args.session,
+        resume=args.resume,
+    )
+
+
+def _run_with_devices(protocol: Protocol, args: argparse.Namespace) -> SessionResult:
+    """The participant path: pygame window, joystick or keyboard, real time."""
+    try:
+        from atvs_study.operators.devices import open_operator
+        from atvs_study.operators.joystick import JoystickOperator, check_calibration
+        from atvs_study.ui.window import PygameDisplay
+    except ImportError as exc:
+        raise UserError(
+            "atvs run",
+            f"the participant window cannot be loaded ({exc})",
+            "install the window (atvs_study.ui.window, pygame) or use `atvs dry-run`",
+        ) from None
+    system = make_system(protocol.system)
+    pair = (system.model, system.data) if hasattr(system, "model") else None  # MuJoCo
+    display = PygameDisplay(mujoco=pair)
+    import pygame
+
+    pygame.init()  # the keyboard operator looks key codes up before the window opens
+    operator = open_operator(protocol.input.mapping, where=str(protocol.source))
+    display.stick_kinds = operator.feedback_kinds
+    clock = RealTimeClock()
+
+    def stick_check() -> bool:
+        # only a joystick has sticks to check (open_operator: joystick or keyboard)
+        if not protocol.input.calibrate or not isinstance(operator, JoystickOperator):
+            return True
+        screens = Screens(
+            display=display, clock=clock, interactive=True, menu_events=operator.menu_events
+        )
+        while True:
+            result = check_calibration(operator, display)
+            if result.ok:
+                return True
+            if not screens.confirm("Stick check", result.summary() + "\n\nConfirm: try again."):
+                return False
+
+    try:
+        return _run(
+            protocol,
+            args,
+            SessionCollaborators(
+                operator_factory=lambda ctx: operator,
+                display=display,
+                clock=clock,
+                system_factory=lambda name: system,
+                menu_events=operator.menu_events,
+                interactive=True,
+                on_open=stick_check,
+            ),
+        )
+    finally:
+        operator.disconnect()

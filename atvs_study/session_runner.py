@@ -1,0 +1,187 @@
+"""A participant's whole session, trial after trial (`run_session`).
+
+::
+
+    protocol ──plan_session──► SessionPlan (order, trials, seeds)
+    SessionStore.create / .resume (recovers an interrupted attempt as aborted)
+    system = collaborators.system_factory(protocol.system); regions and scenarios
+    checked; display.open
+    study instructions ─► per block: condition instructions ─► per pending trial:
+        trial screen ─► run_trial (`atvs_study.trial_runner`) ─► session.json replaced
+    ─► TLX after the block (tlx-<block>.json) ─► break screen ─► … ─► done
+
+Who operates, the window, the clock, the mode, the simulator and where the data go are
+the `SessionCollaborators` (`atvs_study.run_context`): `atvs_study.cli_run` wires the
+participant window and the devices, dry runs and tests wire simulated or scripted
+operators, a `NullDisplay` and an `AsFastClock`. With a `NullDisplay` nothing waits for
+a confirm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from atvs_study.protocol import Protocol, check_against_system
+from atvs_study.questionnaire import Questionnaire, WindowTLX, check_scales, raw_tlx
+from atvs_study.run_context import SessionCollaborators
+from atvs_study.screens import Screens
+from atvs_study.session import SessionStore
+from atvs_study.session_plan import PlannedTrial, plan_session
+from atvs_study.trial_runner import SessionRun, TrialResult, loop_config, run_trial
+
+
+@dataclass(frozen=True, kw_only=True)
+class SessionResult:
+    path: Path
+    complete: bool
+    trials: tuple[TrialResult, ...]  # the attempts run by this call
+    done: int  # planned trials with a final outcome, over all runs of the session
+    planned: int
+    stopped: str = ""  # why the session stopped early, if it did
+
+
+class _Stopped(Exception):
+    """The session stops early for ``reason`` (the participant quit at a screen)."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def run_session(
+    protocol: Protocol,
+    participant: str,
+    collaborators: SessionCollaborators,
+    *,
+    out: str | Path = "participants",
+    session: str = "s1",
+    resume: bool = False,
+) -> SessionResult:
+    """Run (or ``resume``) one participant's session; see the module docstring."""
+    kit = collaborators
+    plan = plan_session(protocol, participant, session)
+    SessionStore.preflight(protocol, participant, session, out, resume)
+    system = kit.system_factory(protocol.system)
+    scenarios = check_against_system(protocol, system)
+    config = loop_config(protocol, system)
+    if resume:
+        store = SessionStore.resume(protocol, participant, session, out)
+    else:
+        store = SessionStore.create(protocol, plan, out)
+    interactive = kit.waits_for_people
+    screens = Screens(
+        display=kit.display, clock=kit.clock, interactive=interactive, menu_events=kit.menu_events
+    )
+    questionnaire = kit.questionnaire
+    if questionnaire is None and interactive:
+        questionnaire = WindowTLX(kit.display, screens.events, kit.clock.idle)
+    run = SessionRun(
+        protocol=protocol,
+        store=store,
+        system=system,
+        scenarios=scenarios,
+        config=config,
+        collaborators=kit,
+        screens=screens,
+    )
+    results: list[TrialResult] = []
+    kit.display.open(system.scene(), system.spec.name)
+    try:
+        if kit.on_open is not None and not kit.on_open():
+            raise _Stopped("stopped at the stick check")
+        _blocks(run, resume, questionnaire, results)
+        kit.display.message("Thank you", "The session is complete.")
+    except _Stopped as stop:
+        store.stop(stop.reason)
+        return _result(store, results, stop.reason)
+    except BaseException as exc:  # Ctrl-C or a bug: the manifest says the session stopped
+        store.stop(f"{type(exc).__name__}: {exc}")
+        raise
+    finally:
+        kit.display.close()
+    return _result(store, results, "")
+
+
+def _blocks(
+    run: SessionRun,
+    resume: bool,
+    questionnaire: Questionnaire | None,
+    results: list[TrialResult],
+) -> None:
+    """The instructions, then every block's pending trials; `_Stopped` on a quit."""
+    protocol, store, screens = run.protocol, run.store, run.screens
+    title = protocol.study.title
+    intro = protocol.study.instructions or "Press confirm to begin."
+    if resume and store.pending():
+        intro = "Welcome back — the session continues where it stopped.\n\n" + intro
+    if store.pending() and not screens.confirm(title, intro):
+        raise _Stopped("quit at the instructions")
+    n_blocks = store.plan.n_blocks
+    for b in range(1, n_blocks + 1):
+        block = store.plan.block(b)
+        condition = protocol.condition(block[0].condition)
+        pending = [t for t in block if not store.is_complete(t)]
+        if pending and not screens.confirm(
+            f"Block {b} of {n_blocks}: {condition.label}",
+            (condition.instructions or "") + "\n\nPress confirm when you are ready.",
+        ):
+            raise _Stopped("quit at the block instructions")
+        for trial in pending:
+            _one_trial(run, block, trial, results)
+        _after_block(run, b, block, questionnaire)
+        if (
+            pending
+            and b < n_blocks
+            and not screens.confirm(
+                "Break", f"Block {b} is done. Rest a moment, then press confirm."
+            )
+        ):
+            raise _Stopped(f"quit after block {b}")
+
+
+def _one_trial(
+    run: SessionRun,
+    block: tuple[PlannedTrial, ...],
+    trial: PlannedTrial,
+    results: list[TrialResult],
+) -> None:
+    kind = "Practice trial" if trial.practice else "Trial"
+    count = sum(1 for t in block if t.practice == trial.practice)
+    if not run.screens.confirm(f"{kind} {trial.repetition} of {count}", "Press confirm to start."):
+        raise _Stopped("quit between trials")
+    result = run_trial(run, trial)
+    results.append(result)
+    if result.quit:
+        raise _Stopped(f"quit during trial {trial.index}")
+
+
+def _after_block(
+    run: SessionRun, b: int, block: tuple[PlannedTrial, ...], questionnaire: Questionnaire | None
+) -> None:
+    """The TLX after a finished block, once (an answer given before a crash is kept)."""
+    store = run.store
+    condition = run.protocol.condition(block[0].condition)
+    if (
+        all(store.is_complete(t) for t in block)
+        and "tlx" in run.protocol.questionnaires.after_block
+        and questionnaire is not None
+        and not store.tlx_path(b).exists()
+    ):
+        answer = questionnaire.ask(block=b, condition=condition.id)
+        if answer is None:
+            raise _Stopped(f"quit at the questionnaire after block {b}")
+        scales = check_scales(answer)
+        store.write_tlx(b, condition.id, scales, raw_tlx(scales))
+
+
+def _result(store: SessionStore, results: list[TrialResult], stopped: str) -> SessionResult:
+    planned = len(store.plan.trials)
+    return SessionResult(
+        path=store.path,
+        complete=store.complete,
+        trials=tuple(results),
+        done=planned - len(store.pending()),
+        planned=planned,
+        stopped=stopped,
+    )
