@@ -69,7 +69,8 @@ def _run_with_devices(protocol: Protocol, args: argparse.Namespace) -> SessionRe
     """The participant path: pygame window, joystick or keyboard, real time."""
     try:
         from atvs_study.operators.devices import open_operator
-        from atvs_study.operators.joystick import JoystickOperator, check_calibration
+        from atvs_study.operators.joystick import JoystickOperator
+        from atvs_study.operators.stick_check import check_calibration
         from atvs_study.ui.window import PygameDisplay
     except ImportError as exc:
         raise UserError(

@@ -41,7 +41,6 @@ import argparse
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -51,15 +50,16 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from atvs_study.errors import UserError
-from atvs_study.layout import (
-    EVENTS_FILE,
-    PROTOCOL_COPY,
-    SAMPLES_PARQUET,
-    SESSION_FILE,
-    TRIAL_FILE,
-)
 from atvs_study.operators.base import AXES, BUTTONS
-from sims.base import Box, Scene, System
+from atvs_study.recorded_trial import (
+    column,
+    is_trial_dir,
+    load_trial,
+    scene_or_none,
+    trial_dirs,
+)
+from atvs_study.resimulate import resimulate
+from sims.base import Box, Scene
 
 APP_ID = "atvs-replay"
 TIMELINE = "t"
@@ -68,175 +68,16 @@ GUIDE_SCALE = 1.0  # metres of arrow per unit of normalised stick force
 _WARN_KINDS = {"collision", "abort", "limit_hit", "pause"}
 
 
-# --- reading a trial -------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, kw_only=True)
-class TrialData:
-    """One trial folder read into memory."""
-
-    dir: Path
-    meta: Mapping[str, Any]  # trial.json
-    samples: pd.DataFrame
-    events: tuple[Mapping[str, Any], ...]
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        """Joint names in recorded order, from the ``q_<joint>`` columns."""
-        return tuple(c[2:] for c in self.samples.columns if c.startswith("q_"))
-
-    @property
-    def n_logs(self) -> int:
-        n = 0
-        while f"log{n}_x" in self.samples.columns:
-            n += 1
-        return n
-
-    @property
-    def recording_id(self) -> str:
-        m = self.meta
-        parts = [str(m.get(k, "")) for k in ("study", "participant", "session")]
-        return "/".join([*(p for p in parts if p), self.dir.name])
-
-
-def is_trial_dir(path: Path) -> bool:
-    return (path / TRIAL_FILE).is_file()
-
-
-def trial_dirs(path: str | Path) -> list[Path]:
-    """The trial folders of ``path``: itself if it is a trial, its trials if a session."""
-    p = Path(path)
-    if not p.exists():
-        raise UserError(str(p), "does not exist", "give a trial folder or a session folder")
-    if not p.is_dir():
-        raise UserError(str(p), "is not a folder", "give a trial folder or a session folder")
-    if is_trial_dir(p):
-        return [p]
-    if (p / SESSION_FILE).is_file():
-        trials = sorted(d for d in p.iterdir() if d.is_dir() and is_trial_dir(d))
-        if not trials:
-            raise UserError(str(p), "this session has no recorded trial yet", "run a trial first")
-        return trials
-    raise UserError(
-        str(p),
-        f"is neither a trial folder (no {TRIAL_FILE}) nor a session folder (no {SESSION_FILE})",
-        "give participants/<study>/<participant>/<session>[/trial-NNN]",
-    )
-
-
-def load_trial(trial_dir: str | Path) -> TrialData:
-    """Read trial.json, samples.parquet and events.jsonl; UserError names what is wrong."""
-    d = Path(trial_dir)
-    if not is_trial_dir(d):
-        raise UserError(str(d), f"is not a trial folder (no {TRIAL_FILE})", "give a trial folder")
-    try:
-        meta = json.loads((d / TRIAL_FILE).read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise UserError(str(d / TRIAL_FILE), f"cannot be read: {exc}", "") from None
-    parquet = d / SAMPLES_PARQUET
-    if not parquet.is_file():
-        raise UserError(
-            str(d),
-            f"has no {SAMPLES_PARQUET}",
-            "the trial did not finish; `atvs run --resume` recovers it",
-        )
-    try:
-        samples = pd.read_parquet(parquet)
-    except Exception as exc:  # pyarrow raises several types for a damaged file
-        raise UserError(str(parquet), f"cannot be read: {exc}", "") from None
-    missing = [c for c in ("t", "tip_x", "grapple_x") if c not in samples.columns]
-    if missing:
-        raise UserError(str(parquet), f"lacks the columns {', '.join(missing)}", "")
-    events: list[Mapping[str, Any]] = []
-    path = d / EVENTS_FILE
-    if path.is_file():
-        for line in path.read_text(encoding="utf-8").splitlines():
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                events.append(json.loads(line))
-            except json.JSONDecodeError:
-                continue  # a line torn by a crash; the rest are whole
-    return TrialData(dir=d, meta=meta, samples=samples, events=tuple(events))
-
-
-# --- the system a trial ran on -----------------------------------------------------------------
-
-
-def _protocol_copy(trial_dir: Path) -> Path | None:
-    """The session's ``protocol.toml`` for a trial folder or an ``attempt-<k>`` inside one."""
-    for folder in (trial_dir.parent, trial_dir.parent.parent):
-        if (folder / PROTOCOL_COPY).is_file():
-            return folder / PROTOCOL_COPY
-    return None
-
-
-def _scenario_for(trial: TrialData, system: System) -> object | None:
-    """The trial's scenario object, from the session's protocol copy.
-
-    A trial without a scenario name, or with ``default`` and no protocol copy, ran on the
-    system's default scenario. A named scenario needs the copy (its parameters are there).
-    """
-    name = trial.meta.get("scenario")
-    protocol_file = _protocol_copy(trial.dir)
-    if not name or (protocol_file is None and name == "default"):
-        return getattr(system, "scenario", None)
-    if protocol_file is None:
-        raise UserError(
-            str(trial.dir / TRIAL_FILE),
-            f"names scenario {name!r} but no {PROTOCOL_COPY} was found in its session folder",
-            "replay the trial inside its session folder, next to the protocol copy",
-        )
-    from atvs_study.protocol import check_against_system, load_protocol
-
-    protocol = load_protocol(protocol_file)
-    scenarios = check_against_system(protocol, system)
-    if str(name) not in scenarios:
-        raise UserError(
-            str(trial.dir / TRIAL_FILE),
-            f"scenario {name!r} is not in {protocol_file}",
-            "the protocol copy does not belong to this trial",
-        )
-    return scenarios[str(name)]
-
-
-def trial_system(trial: TrialData) -> tuple[System, object | None]:
-    """The trial's system, built and reset with the trial's scenario and seed."""
-    import sims
-
-    name = str(trial.meta.get("system", ""))
-    try:
-        system = sims.make(name)
-    except KeyError as exc:
-        raise UserError(str(trial.dir / TRIAL_FILE), f"system: {exc}", "") from None
-    scenario = _scenario_for(trial, system)
-    system.reset(scenario=scenario, seed=int(trial.meta.get("seed", 0)))
-    return system, scenario
-
-
-def _scene_or_none(trial: TrialData) -> tuple[Scene | None, str]:
-    try:
-        system, _ = trial_system(trial)
-        return system.scene(), ""
-    except Exception as exc:  # drawing goes on without the static layout
-        return None, f"no static scene: {type(exc).__name__}: {exc}"
-
-
 # --- building the recording ------------------------------------------------------------------
 
 
-def _col(df: pd.DataFrame, name: str) -> np.ndarray:
-    return df[name].to_numpy(dtype=float, copy=True)
-
-
 def _xyz(df: pd.DataFrame, prefix: str) -> np.ndarray:
-    return np.column_stack([_col(df, f"{prefix}_{c}") for c in "xyz"])
+    return np.column_stack([column(df, f"{prefix}_{c}") for c in "xyz"])
 
 
 def _xyzw(df: pd.DataFrame, prefix: str) -> np.ndarray:
     """Recorded (w, x, y, z) columns as rerun's (x, y, z, w)."""
-    return np.column_stack([_col(df, f"{prefix}_q{c}") for c in "xyzw"])
+    return np.column_stack([column(df, f"{prefix}_q{c}") for c in "xyzw"])
 
 
 def _has(df: pd.DataFrame, *names: str) -> bool:
@@ -338,7 +179,7 @@ def _send_world(rec: rr.RecordingStream, df: pd.DataFrame, index: rr.TimeColumn,
             _send_points(rec, f"world/path/{name}", index, _xyz(df, name), color)
     if _has(df, "guide_lx", "guide_ly", "guide_rx", "guide_ry"):
         vec = GUIDE_SCALE * np.column_stack(
-            [_col(df, "guide_rx"), _col(df, "guide_ly"), _col(df, "guide_ry")]
+            [column(df, "guide_rx"), column(df, "guide_ly"), column(df, "guide_ry")]
         )
         vec = np.nan_to_num(vec)
         rec.send_columns(
@@ -360,7 +201,7 @@ def _send_series(
 ) -> None:
     for a in AXES:
         if f"ax_{a}" in df.columns:
-            _send_scalars(rec, f"operator/axes/{a}", index, _col(df, f"ax_{a}"))
+            _send_scalars(rec, f"operator/axes/{a}", index, column(df, f"ax_{a}"))
     for b in BUTTONS:
         if f"btn_{b}" in df.columns:
             _send_scalars(rec, f"operator/buttons/{b}", index, df[f"btn_{b}"].astype(float))
@@ -374,17 +215,17 @@ def _send_series(
     ):
         for j in joints:
             if f"{prefix}{j}" in df.columns:
-                _send_scalars(rec, f"{path}/{j}", index, _col(df, f"{prefix}{j}"))
+                _send_scalars(rec, f"{path}/{j}", index, column(df, f"{prefix}{j}"))
     for c in ("lx", "ly", "rx", "ry"):
         if f"guide_{c}" in df.columns:
-            _send_scalars(rec, f"operator/guidance/{c}", index, _col(df, f"guide_{c}"))
+            _send_scalars(rec, f"operator/guidance/{c}", index, column(df, f"guide_{c}"))
     if "authority" in df.columns:
-        _send_scalars(rec, "operator/authority", index, _col(df, "authority"))
+        _send_scalars(rec, "operator/authority", index, column(df, "authority"))
     if "disagreement" in df.columns:
-        _send_scalars(rec, "automation/disagreement", index, _col(df, "disagreement"))
+        _send_scalars(rec, "automation/disagreement", index, column(df, "disagreement"))
     if "state" in df.columns:
         state = df["state"].astype(str).to_numpy()
-        t = _col(df, "t")
+        t = column(df, "t")
         changed = np.ones(len(state), dtype=bool)
         changed[1:] = state[1:] != state[:-1]
         if changed.any():
@@ -486,7 +327,7 @@ def build_recording(
     trial = load_trial(trial_dir)
     note = ""
     if scene is None:
-        scene, note = _scene_or_none(trial)
+        scene, note = scene_or_none(trial)
     rec = rr.RecordingStream(APP_ID, recording_id=trial.recording_id)
     if save is not None:
         Path(save).parent.mkdir(parents=True, exist_ok=True)
@@ -494,7 +335,7 @@ def build_recording(
     elif spawn:
         rec.spawn(default_blueprint=blueprint())
     df = trial.samples
-    index = rr.TimeColumn(TIMELINE, duration=_col(df, "t"))
+    index = rr.TimeColumn(TIMELINE, duration=column(df, "t"))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     if scene is not None:
         _log_static_scene(rec, scene, trial.n_logs)
@@ -512,147 +353,6 @@ def build_recording(
     if save is not None:
         rec.disconnect()  # closes the file sink: the .rrd is complete on disk
     return rec
-
-
-# --- re-simulation ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, kw_only=True)
-class ResimReport:
-    """The largest absolute difference between re-simulated and logged state, per group."""
-
-    trial: Path
-    steps: int
-    # group → max |Δ| over its columns and all steps (``RESIM_GROUPS``; inf where one side
-    # is NaN and the other not)
-    max_diff: Mapping[str, float]
-    worst: Mapping[str, str]  # group → the column where it occurs
-
-    @property
-    def identical(self) -> bool:
-        return all(v == 0.0 for v in self.max_diff.values())
-
-    def line(self) -> str:
-        parts = [
-            f"{k} {v:.3g} ({self.worst[k]})" if v else f"{k} 0" for k, v in self.max_diff.items()
-        ]
-        verdict = "bit-identical" if self.identical else "max |Δ|: " + ", ".join(parts)
-        return f"{self.trial}: re-simulated {self.steps} steps — {verdict}"
-
-
-RESIM_GROUPS = ("q", "qd", "tip", "grapple", "logs", "ref", "u")
-
-
-def _resim_columns(joints: Sequence[str], steps: Sequence[Any]) -> dict[str, dict[str, Any]]:
-    """The re-simulated values of each group of ``RESIM_GROUPS``, by samples column."""
-    obs = [s.obs for s in steps]
-
-    def stack(values: Sequence[Any], width: int) -> np.ndarray:
-        return np.asarray(values, dtype=float).reshape(len(steps), width)
-
-    q, qd = stack([o.q for o in obs], len(joints)), stack([o.qd for o in obs], len(joints))
-    ref = stack([s.cmd.qd_ref for s in steps], len(joints))
-    u = stack([s.u for s in steps], len(joints))
-    tip = stack([o.tip for o in obs], 3)
-    grapple = np.column_stack(
-        [
-            stack([o.grapple_pos for o in obs], 3),
-            stack([o.grapple_quat for o in obs], 4),
-            [o.claw_opening for o in obs],
-        ]
-    )
-    grapple_cols = [*(f"grapple_{c}" for c in "xyz"), "grapple_qw", "grapple_qx"]
-    grapple_cols += ["grapple_qy", "grapple_qz", "claw_opening"]
-    logs: dict[str, np.ndarray] = {}
-    n_logs = int(np.asarray(obs[0].log_pos).reshape(-1, 3).shape[0]) if obs else 0
-    for i in range(n_logs):
-        pos = stack([np.asarray(o.log_pos).reshape(-1, 3)[i] for o in obs], 3)
-        quat = stack([np.asarray(o.log_quat).reshape(-1, 4)[i] for o in obs], 4)
-        for k, c in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
-            logs[f"log{i}_{c}"] = pos[:, k] if k < 3 else quat[:, k - 3]
-    return {
-        "q": {f"q_{j}": q[:, i] for i, j in enumerate(joints)},
-        "qd": {f"qd_{j}": qd[:, i] for i, j in enumerate(joints)},
-        "tip": {f"tip_{c}": tip[:, k] for k, c in enumerate("xyz")},
-        "grapple": {c: grapple[:, k] for k, c in enumerate(grapple_cols)},
-        "logs": logs,
-        "ref": {f"ref_{j}": ref[:, i] for i, j in enumerate(joints)},
-        "u": {f"u_{j}": u[:, i] for i, j in enumerate(joints)},
-    }
-
-
-def _max_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
-    """max |a − b|; equal where both are NaN, inf where only one is."""
-    if a.shape != b.shape:
-        return math.inf
-    nan_a, nan_b = np.isnan(a), np.isnan(b)
-    if np.any(nan_a != nan_b):
-        return math.inf
-    ok = ~nan_a
-    return float(np.max(np.abs(a[ok] - b[ok]))) if ok.any() else 0.0
-
-
-def resimulate(trial_dir: str | Path) -> ResimReport:
-    """Feed the logged operator input back through the same system, mode, scenario and seed.
-
-    Builds the system (reset with the trial's scenario and seed), the mode's arbiter
-    (`atvs_study.modes.make_arbiter` with the logged mode parameters and goal) and the
-    fixed-step loop at the logged rates, runs one step per logged row with a
-    `ReplayOperator`, and compares with the log what the simulation and the controllers
-    produced (``RESIM_GROUPS``): joint positions and speeds, the tip, the grapple and
-    claw, the logs' poses, the references the PIDs tracked and their outputs.
-    """
-    from atvs_study.goal import TaskGoal
-    from atvs_study.loop import Loop, LoopConfig, StepRecord
-    from atvs_study.operators.replay_operator import ReplayOperator
-
-    trial = load_trial(trial_dir)
-    where = str(trial.dir / TRIAL_FILE)
-    meta = trial.meta
-    try:
-        from atvs_study.modes import make_arbiter
-    except ImportError as exc:
-        raise UserError(
-            where, f"cannot re-simulate: {exc}", "the modes package is needed"
-        ) from None
-    goal_d = meta.get("goal")
-    if not isinstance(goal_d, Mapping):
-        raise UserError(where, "has no goal", "re-simulation needs a trial recorded by the runner")
-    goal = TaskGoal(
-        source=str(goal_d["source"]), target=str(goal_d["target"]), logs=int(goal_d["logs"])
-    )
-    system, _ = trial_system(trial)
-    seed = int(meta.get("seed", 0))
-    arbiter = make_arbiter(
-        system, str(meta.get("mode", "")), dict(meta.get("mode_params", {})), goal=goal, seed=seed
-    )
-    rates = {k: float(meta[k]) for k in ("control_rate", "physics_rate") if meta.get(k) is not None}
-    config = LoopConfig(**rates) if rates else None
-    df = trial.samples
-    operator = ReplayOperator(df)
-    steps: list[StepRecord] = []
-
-    class _Keep:
-        def record(self, step: StepRecord) -> None:
-            steps.append(step)
-
-    loop = Loop(system, operator, arbiter, config=config, recorder=_Keep())
-    for _ in range(len(df)):
-        loop.step()
-    got = _resim_columns(system.spec.joint_names, steps)
-    max_diff: dict[str, float] = {}
-    worst: dict[str, str] = {}
-    for group, cols in got.items():
-        best, where_col = 0.0, ""
-        for col, values in cols.items():
-            if col not in df.columns:
-                continue
-            d = _max_abs_diff(values, _col(df, col))
-            if d > best or not where_col:
-                best, where_col = d, col
-        if where_col:
-            max_diff[group], worst[group] = best, where_col
-    return ResimReport(trial=trial.dir, steps=len(steps), max_diff=max_diff, worst=worst)
 
 
 # --- command line ----------------------------------------------------------------------------

@@ -6,6 +6,7 @@ which logs lie in the target is `atvs_study.delivery.placed`, the trial's own ru
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -146,6 +147,16 @@ class PickAndPlace:
         self._grip_z = 0.0  # grapple height where the claws closed
         self._moved = False  # the grapple/claw has moved in this phase
         self.delivered: set[int] = set()
+        # what each phase after APPROACH does with the chosen log (`decide`)
+        self._phases: dict[Phase, Callable[[Percept, int], Decision]] = {
+            Phase.DESCEND: self._descend,
+            Phase.GRIP: self._grip,
+            Phase.LIFT: self._lift,
+            Phase.TRANSPORT: self._transport,
+            Phase.LOWER: self._lower,
+            Phase.RELEASE: self._release,
+            Phase.RETREAT: self._retreat,
+        }
 
     # -- helpers -----------------------------------------------------------------------
     def _radius(self, i: int | None) -> float:
@@ -309,115 +320,124 @@ class PickAndPlace:
 
     # -- the decision ------------------------------------------------------------------
     def decide(self, p: Percept) -> Decision:
-        view, c = p.view, self.config
         self._since += p.dt
-        self.delivered = self._in_target(view)
+        self.delivered = self._in_target(p.view)
         # finished once enough logs lie in the target and the grapple has let go and risen
         if self.phase is Phase.APPROACH and len(self.delivered) >= self.goal.logs:
             self._enter(Phase.DONE)
         if self.phase is Phase.DONE:
             return Decision.idle(self.phase)
-
         if self.phase is Phase.APPROACH:
-            self.log = self._choose_log(view, self.delivered)
-            if self.log is None:
-                self._enter(Phase.DONE)
-                return Decision.idle(self.phase)
-            lp = view.log_pos[self.log]
-            v = self._go(p, lp[:2], float(lp[2]) + c.approach_clearance)
-            rot = self._rotate_to(view, self.log)
-            buttons = _OPEN if view.claw_opening < 0.6 else _NONE
-            e = lp[:2] - view.tip[:2]
-            dz = abs(float(lp[2]) + c.approach_clearance - view.grapple_pos[2])
-            aligned = abs(rot) <= self.params.gain * c.align_tolerance
-            over_log = np.linalg.norm(e) < c.tolerance_xy and aligned and not buttons
-            settled = dz < c.tolerance_z and np.linalg.norm(p.tip_vel) < c.settle_speed
-            # already below the approach height over the log (an automation went straight
-            # down): the descent has begun, whoever started it
-            below = view.grapple_pos[2] < float(lp[2]) + c.approach_clearance - c.tolerance_z
-            if over_log and (settled or below):
-                self._enter(Phase.DESCEND)
-            return Decision(v_tip=v, rotate=rot, buttons=buttons, phase=self.phase, moving=True)
+            return self._approach(p)
+        assert self.log is not None  # chosen in APPROACH, kept until the next APPROACH
+        return self._phases[self.phase](p, self.log)
 
-        assert self.log is not None
+    def _approach(self, p: Percept) -> Decision:
+        view, c = p.view, self.config
+        self.log = self._choose_log(view, self.delivered)
+        if self.log is None:
+            self._enter(Phase.DONE)
+            return Decision.idle(self.phase)
         lp = view.log_pos[self.log]
-        if self.phase is Phase.DESCEND:
-            v = self._go(p, lp[:2], float(lp[2]), min_speed=c.min_down_speed)
-            rot = self._rotate_to(view, self.log)
-            if abs(view.grapple_pos[2] - lp[2]) < 0.03 or self._stopped_for(p.grapple_vel[2], p):
-                self._enter(Phase.GRIP)
-            return Decision(v_tip=v, rotate=rot, phase=self.phase, moving=True)
+        v = self._go(p, lp[:2], float(lp[2]) + c.approach_clearance)
+        rot = self._rotate_to(view, self.log)
+        buttons = _OPEN if view.claw_opening < 0.6 else _NONE
+        e = lp[:2] - view.tip[:2]
+        dz = abs(float(lp[2]) + c.approach_clearance - view.grapple_pos[2])
+        aligned = abs(rot) <= self.params.gain * c.align_tolerance
+        over_log = np.linalg.norm(e) < c.tolerance_xy and aligned and not buttons
+        settled = dz < c.tolerance_z and np.linalg.norm(p.tip_vel) < c.settle_speed
+        # already below the approach height over the log (an automation went straight
+        # down): the descent has begun, whoever started it
+        below = view.grapple_pos[2] < float(lp[2]) + c.approach_clearance - c.tolerance_z
+        if over_log and (settled or below):
+            self._enter(Phase.DESCEND)
+        return Decision(v_tip=v, rotate=rot, buttons=buttons, phase=self.phase, moving=True)
 
-        if self.phase is Phase.GRIP:
-            if self.log in view.held:
-                self._held_for += p.dt
-            elif not self._holding(view, p):
-                self._held_for = 0.0
-            held = self._since > c.min_press and self._held_for >= c.stall_hold
-            if view.claw_opening < 0.01 or self._stopped_for(p.claw_rate, p) or held:
-                self._grip_z = float(view.grapple_pos[2])
-                self._enter(Phase.LIFT)
-                return Decision(v_tip=self._zero3, buttons=_CLOSE, phase=self.phase)
-            # claws closing far slower than they can: their tips drag along the support
-            # under the log (the grapple sits too low), so ease the grapple up a little
-            dragging = (
-                self._since > c.min_press
-                and -p.claw_rate < c.drag_fraction * self.layout.claw_rate
-                and abs(p.claw_rate) >= c.stall_speed
-            )
-            v = np.array([0.0, 0.0, c.min_down_speed]) if dragging else self._zero3
-            return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase)
+    def _descend(self, p: Percept, log: int) -> Decision:
+        view, c = p.view, self.config
+        lp = view.log_pos[log]
+        v = self._go(p, lp[:2], float(lp[2]), min_speed=c.min_down_speed)
+        rot = self._rotate_to(view, log)
+        if abs(view.grapple_pos[2] - lp[2]) < 0.03 or self._stopped_for(p.grapple_vel[2], p):
+            self._enter(Phase.GRIP)
+        return Decision(v_tip=v, rotate=rot, phase=self.phase, moving=True)
 
-        if self.phase is Phase.LIFT:
-            carry = self._carry_z(view)
-            v = self._go(p, view.tip[:2].copy(), carry)
-            lifted = view.grapple_pos[2] - self._grip_z > 0.3
-            # high enough, or already carried across (an automation chose a lower height)
-            across = lifted and float(np.linalg.norm(p.tip_vel[:2])) > c.settle_speed
-            if lifted and not self._holding(view, p):
-                self._enter(Phase.APPROACH)  # missed it: open and try again
-            elif abs(carry - view.grapple_pos[2]) < c.tolerance_z or across:
-                self._enter(Phase.TRANSPORT)
-            return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase, moving=True)
+    def _grip(self, p: Percept, log: int) -> Decision:
+        view, c = p.view, self.config
+        if log in view.held:
+            self._held_for += p.dt
+        elif not self._holding(view, p):
+            self._held_for = 0.0
+        held = self._since > c.min_press and self._held_for >= c.stall_hold
+        if view.claw_opening < 0.01 or self._stopped_for(p.claw_rate, p) or held:
+            self._grip_z = float(view.grapple_pos[2])
+            self._enter(Phase.LIFT)
+            return Decision(v_tip=self._zero3, buttons=_CLOSE, phase=self.phase)
+        # claws closing far slower than they can: their tips drag along the support
+        # under the log (the grapple sits too low), so ease the grapple up a little
+        dragging = (
+            self._since > c.min_press
+            and -p.claw_rate < c.drag_fraction * self.layout.claw_rate
+            and abs(p.claw_rate) >= c.stall_speed
+        )
+        v = np.array([0.0, 0.0, c.min_down_speed]) if dragging else self._zero3
+        return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase)
 
-        t_center = self._place_xy(self.log)
-        if self.phase is Phase.TRANSPORT:
-            v = self._go(p, t_center[:2], self._carry_z(view))
-            rot = self._rotate_along_target(view)
-            tip, half, centre = view.tip, self._t_half, self._t_center
-            if not self._holding(view, p):
-                self._enter(Phase.APPROACH)  # dropped on the way
-            elif (
-                math.hypot(t_center[0] - tip[0], t_center[1] - tip[1]) < c.tolerance_xy + 0.04
-                and norm3(p.tip_vel) < c.settle_speed
-                and self._calm(view)  # wait for the load to stop swinging (§7.2.2)
-            ) or (
-                # already going down over the target (an automation placing the load)
-                abs(tip[0] - centre[0]) <= half[0]
-                and abs(tip[1] - centre[1]) <= half[1]
-                and p.grapple_vel[2] < -c.settle_speed
-                and self._calm(view)
-            ):
-                self._enter(Phase.LOWER)
-            return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
+    def _lift(self, p: Percept, log: int) -> Decision:
+        view, c = p.view, self.config
+        carry = self._carry_z(view)
+        v = self._go(p, view.tip[:2].copy(), carry)
+        lifted = view.grapple_pos[2] - self._grip_z > 0.3
+        # high enough, or already carried across (an automation chose a lower height)
+        across = lifted and float(np.linalg.norm(p.tip_vel[:2])) > c.settle_speed
+        if lifted and not self._holding(view, p):
+            self._enter(Phase.APPROACH)  # missed it: open and try again
+        elif abs(carry - view.grapple_pos[2]) < c.tolerance_z or across:
+            self._enter(Phase.TRANSPORT)
+        return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase, moving=True)
 
-        if self.phase is Phase.LOWER:
-            v = self._go(
-                p, t_center[:2], self._t_floor + self._radius(self.log), min_speed=c.min_down_speed
-            )
-            rot = self._rotate_along_target(view)
-            if self._stopped_for(p.grapple_vel[2], p):
-                self._enter(Phase.RELEASE)
-            return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
+    def _transport(self, p: Percept, log: int) -> Decision:
+        view, c = p.view, self.config
+        t_center = self._place_xy(log)
+        v = self._go(p, t_center[:2], self._carry_z(view))
+        rot = self._rotate_along_target(view)
+        tip, half, centre = view.tip, self._t_half, self._t_center
+        if not self._holding(view, p):
+            self._enter(Phase.APPROACH)  # dropped on the way
+        elif (
+            math.hypot(t_center[0] - tip[0], t_center[1] - tip[1]) < c.tolerance_xy + 0.04
+            and norm3(p.tip_vel) < c.settle_speed
+            and self._calm(view)  # wait for the load to stop swinging (§7.2.2)
+        ) or (
+            # already going down over the target (an automation placing the load)
+            abs(tip[0] - centre[0]) <= half[0]
+            and abs(tip[1] - centre[1]) <= half[1]
+            and p.grapple_vel[2] < -c.settle_speed
+            and self._calm(view)
+        ):
+            self._enter(Phase.LOWER)
+        return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
 
-        if self.phase is Phase.RELEASE:
-            # opening is unobstructed: wait until the claws are well open (a stopped claw
-            # here only means the press has not taken effect yet)
-            if view.claw_opening > 0.8 or self._since > c.release_timeout:
-                self._enter(Phase.RETREAT)
-            return Decision(v_tip=self._zero3, buttons=_OPEN, phase=self.phase)
+    def _lower(self, p: Percept, log: int) -> Decision:
+        view, c = p.view, self.config
+        t_center = self._place_xy(log)
+        v = self._go(p, t_center[:2], self._t_floor + self._radius(log), min_speed=c.min_down_speed)
+        rot = self._rotate_along_target(view)
+        if self._stopped_for(p.grapple_vel[2], p):
+            self._enter(Phase.RELEASE)
+        return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
 
-        # RETREAT: clear the pile before the next log
+    def _release(self, p: Percept, log: int) -> Decision:
+        # opening is unobstructed: wait until the claws are well open (a stopped claw
+        # here only means the press has not taken effect yet)
+        if p.view.claw_opening > 0.8 or self._since > self.config.release_timeout:
+            self._enter(Phase.RETREAT)
+        return Decision(v_tip=self._zero3, buttons=_OPEN, phase=self.phase)
+
+    def _retreat(self, p: Percept, log: int) -> Decision:
+        # clear the pile before the next log
+        view, c = p.view, self.config
         carry = self._carry_z(view)
         v = self._go(p, view.tip[:2].copy(), carry)
         clear = view.grapple_pos[2] > self._obstacle_top + c.claw_reach  # above every pile

@@ -18,7 +18,8 @@ Timing (the runner owns time; `frame` must be cheap):
   at ``render_hz`` from a *copy* of ``data.qpos`` taken in `frame`, with its own
   ``MjData``; `frame` only hands over the copy and blits the newest finished image. A
   slow render therefore shows an older picture; it never delays a control period. MuJoCo
-  releases the GIL while it renders, so the control loop keeps its rate.
+  releases the GIL while it renders, so the control loop keeps its rate
+  (`atvs_study.ui.mujoco_view`; the 2D views' geometry: `atvs_study.ui.projection`).
 
 Events: `poll` reads the keyboard and the window (Enter → "confirm", Esc/close →
 "quit", P → "pause", arrows → "up"/"down"/"left"/"right"). It leaves SDL's joystick
@@ -28,11 +29,8 @@ which owns the sticks (menu input from sticks comes from its ``menu_events``).
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
-import threading
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,7 +39,9 @@ import pygame
 from atvs_study.command import Command
 from atvs_study.display import Hud
 from atvs_study.ui.hud import Fonts, HudLayout, HudPainter, Palette
-from sims.base import Box, Observation, Scene
+from atvs_study.ui.mujoco_view import MujocoCamera, MujocoView
+from atvs_study.ui.projection import Projection, is_planar, quat_matrix, scene_bounds
+from sims.base import Observation, Scene
 
 log = logging.getLogger(__name__)
 
@@ -56,252 +56,6 @@ LOG_EDGE: tuple[int, int, int] = (92, 58, 30)
 HELD: tuple[int, int, int] = (250, 220, 60)
 CABLE: tuple[int, int, int] = (40, 40, 44)
 GRAPPLE: tuple[int, int, int] = (50, 54, 64)
-
-
-def quat_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in q)
-    n = w * w + x * x + y * y + z * z
-    if not n > 0:
-        return np.eye(3)
-    s = 2.0 / n
-    return np.array(
-        [
-            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-        ]
-    )
-
-
-@dataclass(frozen=True, kw_only=True)
-class Projection:
-    """World → screen for one orthographic view: world axes ``axes`` (u, v) onto a rect,
-    v up on screen, uniform scale (metres keep their proportions)."""
-
-    rect: pygame.Rect
-    axes: tuple[int, int]
-    lo: tuple[float, float]
-    px_per_m: float
-    offset: tuple[float, float]
-    title: str
-
-    @staticmethod
-    def fit(
-        rect: pygame.Rect,
-        axes: tuple[int, int],
-        lo: np.ndarray,
-        hi: np.ndarray,
-        title: str,
-        margin: float = 0.06,
-        bottom: bool = False,
-    ) -> Projection:
-        u0, v0 = float(lo[axes[0]]), float(lo[axes[1]])
-        du = max(float(hi[axes[0]]) - u0, 1e-6)
-        dv = max(float(hi[axes[1]]) - v0, 1e-6)
-        # Pad the bounds so poles and the gantry do not touch the frame.
-        pad_u, pad_v = margin * du, margin * dv
-        u0, v0, du, dv = u0 - pad_u, v0 - pad_v, du + 2 * pad_u, dv + 2 * pad_v
-        s = min(rect.w / du, rect.h / dv)
-        # Side views sit on the bottom edge so spare height becomes sky, not earth.
-        off = ((rect.w - s * du) / 2, 0.0 if bottom else (rect.h - s * dv) / 2)
-        return Projection(rect=rect, axes=axes, lo=(u0, v0), px_per_m=s, offset=off, title=title)
-
-    def uv(self, u: float, v: float) -> tuple[float, float]:
-        return (
-            self.rect.x + self.offset[0] + (u - self.lo[0]) * self.px_per_m,
-            self.rect.bottom - self.offset[1] - (v - self.lo[1]) * self.px_per_m,
-        )
-
-    def __call__(self, p: np.ndarray) -> tuple[float, float]:
-        return self.uv(float(p[self.axes[0]]), float(p[self.axes[1]]))
-
-    def box(self, b: Box) -> pygame.Rect:
-        a0, a1 = self.axes
-        x0, y1 = self.uv(b.center[a0] - b.half_size[a0], b.center[a1] - b.half_size[a1])
-        x1, y0 = self.uv(b.center[a0] + b.half_size[a0], b.center[a1] + b.half_size[a1])
-        return pygame.Rect(round(x0), round(y0), max(1, round(x1 - x0)), max(1, round(y1 - y0)))
-
-
-def scene_bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    boxes = (scene.workspace, *scene.regions, *scene.obstacles)
-    c = np.array([b.center for b in boxes], dtype=float)
-    h = np.array([b.half_size for b in boxes], dtype=float)
-    return (c - h).min(axis=0), (c + h).max(axis=0)
-
-
-def is_planar(scene: Scene) -> bool:
-    """A scene whose workspace is flat in y (the loader lives in the x–z plane)."""
-    hx, hy, hz = scene.workspace.half_size
-    return hy <= 0.05 * max(hx, hz)
-
-
-# --- MuJoCo on its own thread ---------------------------------------------------------------
-
-
-@dataclass(frozen=True, kw_only=True)
-class MujocoCamera:
-    """A free camera aimed at the workspace centre; ``distance`` in workspace sizes."""
-
-    azimuth: float = 135.0
-    elevation: float = -28.0
-    distance: float = 2.4
-
-
-class MujocoView:
-    """Renders a model from copies of ``qpos`` on a worker thread (see the module doc).
-
-    The OpenGL context belongs to the thread that made it, so the `mujoco.Renderer` is
-    created, used and closed on the worker. `start` reports whether that worked.
-    """
-
-    def __init__(
-        self,
-        model: Any,
-        scene: Scene,
-        size: tuple[int, int],
-        *,
-        render_hz: float,
-        camera: MujocoCamera,
-    ) -> None:
-        self.model = model
-        self.scene = scene
-        vis = model.vis.global_
-        # The offscreen buffer is fixed by the model (<visual><global offwidth/offheight>).
-        self.size = (min(size[0], int(vis.offwidth)), min(size[1], int(vis.offheight)))
-        self.period = 1.0 / render_hz
-        self.camera = camera
-        self.target = size  # the window area the picture fills (scaled on the worker)
-        self.error: str | None = None
-        self.frames = 0
-        self._job: tuple[np.ndarray, Command | None] | None = None
-        self._image: np.ndarray | None = None
-        self._picture: pygame.Surface | None = None
-        self._lock = threading.Lock()
-        self._wake = threading.Event()
-        self._ready = threading.Event()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="mujoco-render", daemon=True)
-
-    def start(self, timeout: float = 20.0) -> bool:
-        self._thread.start()
-        if not self._ready.wait(timeout):
-            self.error = "the OpenGL context did not come up in time"
-            self._stop.set()
-        return self.error is None
-
-    def submit(self, qpos: np.ndarray, cmd: Command | None) -> None:
-        """Hand over the newest state (never blocks; an unrendered older one is dropped)."""
-        with self._lock:
-            self._job = (qpos, cmd)
-        self._wake.set()
-
-    def latest(self) -> tuple[int, np.ndarray | None]:
-        with self._lock:
-            return self.frames, self._image
-
-    def picture(self) -> tuple[int, pygame.Surface | None]:
-        """The newest image as a surface of the ``size`` given (made on the worker)."""
-        with self._lock:
-            return self.frames, self._picture
-
-    def close(self) -> None:
-        self._stop.set()
-        self._wake.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=5.0)
-
-    def _run(self) -> None:
-        import time
-
-        import mujoco
-
-        try:
-            renderer = mujoco.Renderer(self.model, self.size[1], self.size[0])
-        except Exception as exc:  # no GL: MUJOCO_GL unset and no display, missing libs, …
-            self.error = f"{type(exc).__name__}: {exc}"
-            self._ready.set()
-            return
-        self._ready.set()
-        data = mujoco.MjData(self.model)
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        ws = self.scene.workspace
-        cam.lookat[:] = ws.center
-        cam.distance = self.camera.distance * max(ws.half_size)
-        cam.azimuth, cam.elevation = self.camera.azimuth, self.camera.elevation
-        mark_r = 0.02 * max(ws.half_size)
-        try:
-            while not self._stop.is_set():
-                self._wake.wait(0.5)
-                self._wake.clear()
-                with self._lock:
-                    job, self._job = self._job, None
-                if job is None:
-                    continue
-                t0 = time.perf_counter()
-                data.qpos[:] = job[0]
-                mujoco.mj_forward(self.model, data)
-                renderer.update_scene(data, camera=cam)
-                if job[1] is not None:
-                    _add_marks(mujoco, renderer.scene, job[1], mark_r)
-                img = renderer.render()  # a new array each time: the surface keeps it
-                h, w = img.shape[:2]
-                pic = pygame.image.frombuffer(img, (w, h), "RGB")
-                if (w, h) != tuple(self.target):
-                    pic = pygame.transform.scale(pic, self.target)
-                with self._lock:
-                    self._image, self._picture = img, pic
-                    self.frames += 1
-                # Keep to render_hz: rendering faster would only take CPU from control.
-                rest = self.period - (time.perf_counter() - t0)
-                if rest > 0:
-                    self._stop.wait(rest)
-        finally:
-            renderer.close()
-
-
-def _add_marks(mujoco: Any, scn: Any, cmd: Command, r: float) -> None:
-    """Path (red segments), closest (small red sphere), carrot (larger blue) in MuJoCo's
-    scene, as in thesis fig. 7.2."""
-
-    def geom() -> Any:
-        if scn.ngeom >= scn.maxgeom:
-            return None
-        g = scn.geoms[scn.ngeom]
-        scn.ngeom += 1
-        return g
-
-    def rgba(c: tuple[int, int, int]) -> np.ndarray:
-        return np.array([c[0] / 255, c[1] / 255, c[2] / 255, 1.0], dtype=np.float32)
-
-    eye = np.eye(3).ravel()
-    if cmd.path is not None and len(cmd.path) >= 2:
-        path = np.asarray(cmd.path, dtype=float)
-        for a, b in itertools.pairwise(path):
-            g = geom()
-            if g is None:
-                break
-            mujoco.mjv_initGeom(
-                g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), eye, rgba(Palette.path)
-            )
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, 0.35 * r, a, b)
-    for point, size, color in (
-        (cmd.closest, r, Palette.closest),
-        (cmd.carrot, 1.8 * r, Palette.carrot),
-    ):
-        if point is None:
-            continue
-        g = geom()
-        if g is not None:
-            mujoco.mjv_initGeom(
-                g,
-                mujoco.mjtGeom.mjGEOM_SPHERE,
-                np.array([size, 0, 0]),
-                np.asarray(point, dtype=float),
-                eye,
-                rgba(color),
-            )
 
 
 # --- the window -----------------------------------------------------------------------------
@@ -327,6 +81,8 @@ class PygameDisplay:
         camera: MujocoCamera | None = None,
         layout: HudLayout | None = None,
     ) -> None:
+        # Seven parameters: the window's size, then keyword-only options with defaults
+        # (title, fullscreen, the MuJoCo model/data pair, its render rate, camera, HUD).
         self.size = size
         self.title = title
         self.fullscreen = fullscreen

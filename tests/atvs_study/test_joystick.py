@@ -16,13 +16,12 @@ from atvs_study.operators.devices import open_operator
 from atvs_study.operators.haptics import FakeForceFeedback
 from atvs_study.operators.joystick import (
     AxisBinding,
-    CalibrationCheck,
     JoystickMapping,
     JoystickOperator,
     apply_deadzone,
-    check_calibration,
 )
 from atvs_study.operators.keyboard import KeyboardOperator, KeyRamp
+from atvs_study.operators.stick_check import CalibrationCheck, check_calibration
 from tests.atvs_study.ui_fixtures import headless, loader_obs  # noqa: F401
 from tests.atvs_study.virtual_joystick import VirtualJoystick
 

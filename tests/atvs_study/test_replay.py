@@ -13,7 +13,8 @@ from atvs_study.cli import main
 from atvs_study.errors import UserError
 from atvs_study.layout import EVENTS_FILE, SAMPLES_PARQUET, SESSION_FILE, TRIAL_FILE
 from atvs_study.operators.base import AXES, BUTTONS
-from atvs_study.replay import build_recording, trial_dirs
+from atvs_study.recorded_trial import trial_dirs
+from atvs_study.replay import build_recording
 from sims.base import Box, Scene
 
 rrchunk = pytest.importorskip("rerun.chunk", reason="needs the rerun-sdk[catalog] extra")
@@ -262,7 +263,7 @@ def test_resimulation_of_a_recorded_trial_is_bit_identical(tmp_path):
     from atvs_study.loop import Loop
     from atvs_study.operators.scripted import ScriptedOperator, Segment
     from atvs_study.recording import Recorder
-    from atvs_study.replay import resimulate
+    from atvs_study.resimulate import resimulate
 
     tdir = tmp_path / "trial-001"
     tdir.mkdir()

@@ -5,7 +5,7 @@ Per system, one session of a small protocol (the six modes of the pilot protocol
 measured trial each, 4 simulated seconds) is recorded through `run_session` with a
 simulated participant from the seeded population, as a dry run does. Each trial is then
 re-simulated from its folder alone (trial.json, samples.parquet and the session's
-protocol copy) and every compared group (`atvs_study.replay.RESIM_GROUPS`: joints, tip,
+protocol copy) and every compared group (`atvs_study.resimulate.RESIM_GROUPS`: joints, tip,
 grapple, logs, PID references and outputs) must differ by exactly 0.
 """
 
@@ -22,7 +22,7 @@ import pytest
 from atvs_study.dryrun import operator_factory
 from atvs_study.operators.population import draw_population
 from atvs_study.protocol import load_protocol
-from atvs_study.replay import RESIM_GROUPS, resimulate
+from atvs_study.resimulate import RESIM_GROUPS, resimulate
 from atvs_study.run_context import SessionCollaborators
 from atvs_study.session_runner import run_session
 

@@ -1,0 +1,173 @@
+"""Re-simulation of a recorded trial from its logged operator input (`resimulate`).
+
+The same system, scenario, seed, mode, parameters and rates as the trial, one control
+step per logged row with a `ReplayOperator`; then what the simulation and the
+controllers produced is compared with the log, group by group (``RESIM_GROUPS``).
+Deterministic simulation means every group differs by exactly 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from atvs_study.errors import UserError
+from atvs_study.layout import TRIAL_FILE
+from atvs_study.recorded_trial import TrialData, column, load_trial, trial_system
+
+
+@dataclass(frozen=True, kw_only=True)
+class ResimReport:
+    """The largest absolute difference between re-simulated and logged state, per group."""
+
+    trial: Path
+    steps: int
+    # group → max |Δ| over its columns and all steps (``RESIM_GROUPS``; inf where one side
+    # is NaN and the other not)
+    max_diff: Mapping[str, float]
+    worst: Mapping[str, str]  # group → the column where it occurs
+
+    @property
+    def identical(self) -> bool:
+        return all(v == 0.0 for v in self.max_diff.values())
+
+    def line(self) -> str:
+        parts = [
+            f"{k} {v:.3g} ({self.worst[k]})" if v else f"{k} 0" for k, v in self.max_diff.items()
+        ]
+        verdict = "bit-identical" if self.identical else "max |Δ|: " + ", ".join(parts)
+        return f"{self.trial}: re-simulated {self.steps} steps — {verdict}"
+
+
+RESIM_GROUPS = ("q", "qd", "tip", "grapple", "logs", "ref", "u")
+
+
+def _resim_columns(joints: Sequence[str], steps: Sequence[Any]) -> dict[str, dict[str, Any]]:
+    """The re-simulated values of each group of ``RESIM_GROUPS``, by samples column."""
+    obs = [s.obs for s in steps]
+
+    def stack(values: Sequence[Any], width: int) -> np.ndarray:
+        return np.asarray(values, dtype=float).reshape(len(steps), width)
+
+    q, qd = stack([o.q for o in obs], len(joints)), stack([o.qd for o in obs], len(joints))
+    ref = stack([s.cmd.qd_ref for s in steps], len(joints))
+    u = stack([s.u for s in steps], len(joints))
+    tip = stack([o.tip for o in obs], 3)
+    grapple = np.column_stack(
+        [
+            stack([o.grapple_pos for o in obs], 3),
+            stack([o.grapple_quat for o in obs], 4),
+            [o.claw_opening for o in obs],
+        ]
+    )
+    grapple_cols = [*(f"grapple_{c}" for c in "xyz"), "grapple_qw", "grapple_qx"]
+    grapple_cols += ["grapple_qy", "grapple_qz", "claw_opening"]
+    logs: dict[str, np.ndarray] = {}
+    n_logs = int(np.asarray(obs[0].log_pos).reshape(-1, 3).shape[0]) if obs else 0
+    for i in range(n_logs):
+        pos = stack([np.asarray(o.log_pos).reshape(-1, 3)[i] for o in obs], 3)
+        quat = stack([np.asarray(o.log_quat).reshape(-1, 4)[i] for o in obs], 4)
+        for k, c in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
+            logs[f"log{i}_{c}"] = pos[:, k] if k < 3 else quat[:, k - 3]
+    return {
+        "q": {f"q_{j}": q[:, i] for i, j in enumerate(joints)},
+        "qd": {f"qd_{j}": qd[:, i] for i, j in enumerate(joints)},
+        "tip": {f"tip_{c}": tip[:, k] for k, c in enumerate("xyz")},
+        "grapple": {c: grapple[:, k] for k, c in enumerate(grapple_cols)},
+        "logs": logs,
+        "ref": {f"ref_{j}": ref[:, i] for i, j in enumerate(joints)},
+        "u": {f"u_{j}": u[:, i] for i, j in enumerate(joints)},
+    }
+
+
+def _max_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a − b|; equal where both are NaN, inf where only one is."""
+    if a.shape != b.shape:
+        return math.inf
+    nan_a, nan_b = np.isnan(a), np.isnan(b)
+    if np.any(nan_a != nan_b):
+        return math.inf
+    ok = ~nan_a
+    return float(np.max(np.abs(a[ok] - b[ok]))) if ok.any() else 0.0
+
+
+def resimulate(trial_dir: str | Path) -> ResimReport:
+    """Feed the logged operator input back through the same system, mode, scenario and seed.
+
+    Builds the system (reset with the trial's scenario and seed), the mode's arbiter
+    (`atvs_study.modes.make_arbiter` with the logged mode parameters and goal) and the
+    fixed-step loop at the logged rates, runs one step per logged row with a
+    `ReplayOperator`, and compares with the log what the simulation and the controllers
+    produced (``RESIM_GROUPS``): joint positions and speeds, the tip, the grapple and
+    claw, the logs' poses, the references the PIDs tracked and their outputs.
+    """
+    trial = load_trial(trial_dir)
+    joints, steps = _run_again(trial)
+    max_diff, worst = _compare(_resim_columns(joints, steps), trial.samples)
+    return ResimReport(trial=trial.dir, steps=len(steps), max_diff=max_diff, worst=worst)
+
+
+def _run_again(trial: TrialData) -> tuple[tuple[str, ...], list[Any]]:
+    """The system's joint names and the `StepRecord` of every re-simulated step."""
+    from atvs_study.goal import TaskGoal
+    from atvs_study.loop import Loop, LoopConfig, StepRecord
+    from atvs_study.operators.replay_operator import ReplayOperator
+
+    where = str(trial.dir / TRIAL_FILE)
+    meta = trial.meta
+    try:
+        from atvs_study.modes import make_arbiter
+    except ImportError as exc:
+        raise UserError(
+            where, f"cannot re-simulate: {exc}", "the modes package is needed"
+        ) from None
+    goal_d = meta.get("goal")
+    if not isinstance(goal_d, Mapping):
+        raise UserError(where, "has no goal", "re-simulation needs a trial recorded by the runner")
+    goal = TaskGoal(
+        source=str(goal_d["source"]), target=str(goal_d["target"]), logs=int(goal_d["logs"])
+    )
+    system, _ = trial_system(trial)
+    seed = int(meta.get("seed", 0))
+    arbiter = make_arbiter(
+        system, str(meta.get("mode", "")), dict(meta.get("mode_params", {})), goal=goal, seed=seed
+    )
+    rates = {k: float(meta[k]) for k in ("control_rate", "physics_rate") if meta.get(k) is not None}
+    config = LoopConfig(**rates) if rates else None
+    df = trial.samples
+    operator = ReplayOperator(df)
+    steps: list[StepRecord] = []
+
+    class _Keep:
+        def record(self, step: StepRecord) -> None:
+            steps.append(step)
+
+    loop = Loop(system, operator, arbiter, config=config, recorder=_Keep())
+    for _ in range(len(df)):
+        loop.step()
+    return system.spec.joint_names, steps
+
+
+def _compare(
+    got: Mapping[str, Mapping[str, Any]], df: pd.DataFrame
+) -> tuple[dict[str, float], dict[str, str]]:
+    """Per group the largest |Δ| against the logged columns, and the column it is in."""
+    max_diff: dict[str, float] = {}
+    worst: dict[str, str] = {}
+    for group, cols in got.items():
+        best, where_col = 0.0, ""
+        for col, values in cols.items():
+            if col not in df.columns:
+                continue
+            d = _max_abs_diff(values, column(df, col))
+            if d > best or not where_col:
+                best, where_col = d, col
+        if where_col:
+            max_diff[group], worst[group] = best, where_col
+    return max_diff, worst
