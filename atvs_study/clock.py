@@ -21,6 +21,10 @@ from typing import Protocol
 
 
 class Clock(Protocol):
+    # Whether wall time matters: a real-time trial runs with the garbage collector's old
+    # objects frozen, so a full collection does not stall a control period.
+    realtime: bool
+
     def start(self, sim_t: float) -> None: ...
 
     def wait_until(self, sim_t: float) -> None: ...
@@ -36,6 +40,8 @@ class Clock(Protocol):
 
 class RealTimeClock:
     """Simulated time runs at ``speed`` × wall time (1.0 for participants)."""
+
+    realtime = True
 
     def __init__(
         self,
@@ -73,6 +79,8 @@ class RealTimeClock:
 
 class AsFastClock:
     """No waiting at all; the simulation is never behind."""
+
+    realtime = False
 
     def start(self, sim_t: float) -> None:
         pass

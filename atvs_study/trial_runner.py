@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from atvs_study.clock import AsFastClock
 from atvs_study.command import Command
 from atvs_study.display import Hud
 from atvs_study.errors import UserError
@@ -323,7 +322,7 @@ class _Steps:
         n_max = max(1, round(a.run.protocol.task.time_limit * loop.config.control_rate))
         frame_dt = 1.0 / a.run.protocol.rates.frame
         pacing = FramePacing(clock)
-        realtime = not isinstance(clock, AsFastClock)
+        realtime = clock.realtime
         if realtime:
             gc.collect()
             gc.freeze()

@@ -31,6 +31,8 @@ from sims.base import Observation
 class _TimedClock:
     """A real-time clock that notes when each control step was released (wall vs sim)."""
 
+    realtime = True
+
     def __init__(self, inner: Any) -> None:
         self.inner = inner
         self.sim: list[float] = []
