@@ -23,9 +23,9 @@ from __future__ import annotations
 import gc
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -278,7 +278,7 @@ class _Steps:
             joint_speed_limits=self.limits,
         )
 
-    def hold(self, t: float, reason: str, until: Any) -> bool:
+    def hold(self, t: float, reason: str, until: Callable[[list[str]], bool]) -> bool:
         """Pause the trial (simulation frozen) until ``until(events)``; False: quit."""
         a = self.a
         a.stats.pauses += 1
