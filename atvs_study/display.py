@@ -8,10 +8,10 @@ pauses, questionnaires) are drawn by `message` and answered through `poll`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from atvs_study.command import Command
-from sims.base import Observation, Scene
+from sims.base import MujocoEngine, Observation, Scene, System
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,3 +62,10 @@ class NullDisplay:
 
     def close(self) -> None:
         pass
+
+
+def mujoco_pair(system: System) -> tuple[Any, Any] | None:
+    """``(model, data)`` for the window's 3D view when ``system`` runs on MuJoCo, else None
+    (the window then draws the scene in the plane)."""
+    engine = system.engine()
+    return (engine.model, engine.data) if isinstance(engine, MujocoEngine) else None

@@ -38,6 +38,7 @@ import pandas as pd
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
 from atvs_study.layout import SAMPLES_PARQUET, SESSION_FILE
+from atvs_study.modes import brief_for
 from atvs_study.operators.base import AXES, Operator, OperatorInput
 from atvs_study.operators.population import SimulatedParticipant, draw_population
 from atvs_study.protocol import Protocol, load_protocol
@@ -78,11 +79,11 @@ def operator_factory(
     """The runner's operator factory for one simulated participant's trials."""
 
     def make(ctx: TrialContext) -> Operator:
+        brief = brief_for(ctx.system, ctx.condition.mode, ctx.condition.param_dict())
         inner = person.operator_for(
             ctx.system,
             goal=goal,
-            mode=ctx.condition.mode,
-            mode_params=ctx.condition.param_dict(),
+            brief=brief,
             trial_index=ctx.trial.index - 1,  # from 0: the first trial has no practice yet
         )
         return _Labelled(inner, person.label)

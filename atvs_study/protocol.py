@@ -28,22 +28,15 @@ from atvs_study.counterbalance import KINDS as COUNTERBALANCE_KINDS
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
 from atvs_study.layout import ID_PATTERN, ID_RULE, SCHEMA
+from atvs_study.modes import registry as mode_registry
 from atvs_study.operators.base import AXES, BUTTONS
 from atvs_study.operators.joystick import DEVICE_CHOICES, JoystickMapping
 from atvs_study.operators.joystick import AxisBinding as JoyAxis
 from atvs_study.operators.joystick import ButtonBinding as JoyButton
+from sims.base import System
 
 ParamValue = float | int | bool | str
 
-# The six modes of the thesis; used only while the mode registry is not importable.
-KNOWN_MODES: tuple[str, ...] = (
-    "manual",
-    "blending",
-    "trajectory",
-    "replanning",
-    "guidance",
-    "autonomous",
-)
 QUESTIONNAIRES: tuple[str, ...] = ("tlx",)
 LAYOUTS: tuple[str, ...] = ("gamepad", "two_sticks")
 
@@ -155,7 +148,7 @@ class Protocol:
         raise KeyError(condition_id)
 
 
-# --- the mode registry, looked up lazily ---------------------------------------------------
+# --- the mode registry ----------------------------------------------------------------------
 
 
 class ModeRegistry(TypingProtocol):
@@ -169,28 +162,16 @@ class ModeRegistry(TypingProtocol):
 
 
 class _Registry:
-    """`atvs_study.modes` when it is importable; else the six names, parameters unchecked."""
-
-    def _modes(self) -> Any:
-        try:
-            from atvs_study import modes
-
-            modes.mode_names  # noqa: B018 - the registry API, not yet built everywhere
-            return modes
-        except (ImportError, AttributeError):
-            return None
+    """The registered modes (`atvs_study.modes.registry`), the one list of them."""
 
     def names(self) -> tuple[str, ...]:
-        modes = self._modes()
-        return tuple(modes.mode_names()) if modes else KNOWN_MODES
+        return mode_registry.mode_names()
 
     def resolve(self, mode: str, given: Mapping[str, ParamValue]) -> dict[str, ParamValue]:
-        modes = self._modes()
-        return modes.mode_spec(mode).resolve(given) if modes else dict(given)
+        return mode_registry.mode_spec(mode).resolve(given)
 
     def param_names(self, mode: str) -> tuple[str, ...]:
-        modes = self._modes()
-        return tuple(p.name for p in modes.mode_spec(mode).params) if modes else ()
+        return tuple(p.name for p in mode_registry.mode_spec(mode).params)
 
 
 def default_registry() -> ModeRegistry:
@@ -675,9 +656,9 @@ def _as_field(value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
-def check_against_system(protocol: Protocol, system: object) -> dict[str, object | None]:
+def check_against_system(protocol: Protocol, system: System) -> dict[str, object | None]:
     """Region and scenario names against a built system; returns scenario objects by name."""
-    scene = system.scene()  # type: ignore[attr-defined]
+    scene = system.scene()
     regions = tuple(r.name for r in scene.regions)
     for key in ("source", "target"):
         name = getattr(protocol.task.goal, key)
@@ -687,7 +668,7 @@ def check_against_system(protocol: Protocol, system: object) -> dict[str, object
                 f"{protocol.system} has no region {name!r}",
                 f"use one of {', '.join(regions)}",
             )
-    default = getattr(system, "scenario", None)
+    default = system.scenario
     return {s.name: scenario_object(protocol, s, default) for s in protocol.scenarios}
 
 

@@ -181,7 +181,7 @@ def _scenario_for(trial: TrialData, system: System) -> object | None:
     name = trial.meta.get("scenario")
     protocol_file = _protocol_copy(trial.dir)
     if not name or (protocol_file is None and name == "default"):
-        return getattr(system, "scenario", None)
+        return system.scenario
     if protocol_file is None:
         raise UserError(
             str(trial.dir / TRIAL_FILE),

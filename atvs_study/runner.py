@@ -55,7 +55,7 @@ import numpy as np
 
 from atvs_study.clock import AsFastClock, Clock, RealTimeClock
 from atvs_study.command import Command
-from atvs_study.display import Display, Hud, NullDisplay
+from atvs_study.display import Display, Hud, NullDisplay, mujoco_pair
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
 from atvs_study.layout import EVENTS_FILE, RERUN_FILE, SCHEMA, TRIAL_FILE
@@ -752,7 +752,7 @@ def _run_with_devices(protocol: Protocol, args: argparse.Namespace) -> SessionRe
             "install the window (atvs_study.ui.window, pygame) or use `atvs dry-run`",
         ) from None
     system = _make_system(protocol.system)
-    pair = (system.model, system.data) if hasattr(system, "model") else None  # MuJoCo
+    pair = mujoco_pair(system)  # the 3D view of a MuJoCo system
     display = PygameDisplay(mujoco=pair)
     import pygame
 

@@ -94,13 +94,13 @@ def _trial(name: str, mode: str, seed: int):
 
 def record_inputs(name: str, mode: str, seconds: float, seed: int) -> tuple[np.ndarray, ...]:
     from atvs_study.loop import Loop
-    from atvs_study.modes import make_arbiter
+    from atvs_study.modes import brief_for, make_arbiter
     from atvs_study.operators.population import draw_population
 
     system, pilot, params, goal = _trial(name, mode, seed)
     person = draw_population(1, seed)[0]
     op = _Recording(
-        person.operator_for(system, goal=goal, mode=mode, mode_params=params, trial_index=1)
+        person.operator_for(system, goal=goal, brief=brief_for(system, mode, params), trial_index=1)
     )
     arbiter = make_arbiter(system, mode, params, goal=goal, seed=seed)
     Loop(system, op, arbiter, config=pilot.config).run(seconds)

@@ -12,6 +12,16 @@ through this module only:
                           the motor model is evaluated on every substep from the current
                           joint speed, with the control signal held
     scene()               static layout a task or planner needs (stores, bunk, obstacles)
+    scenario              the scenario of the last reset (the system's default before one)
+    base_pose()           world pose of the frame the TIP kinematics are written in
+    engine()              the physics engine's own objects (3D view, bench), or None
+
+What differs between machines is described once, as data in the `SystemSpec`: the
+kinematic structure of the TIP joints (`Gantry`, `SlewingCrane`), which stick axis
+drives which joint in joint control (`JointSticks`), and how the grapple turns and grips
+(`GrappleAxes`). The study side turns that data into its own objects (tip kinematics,
+stick layouts, grapple alignment); nothing there asks which machine it is. A new machine
+is a new module here and one line in `sims._REGISTRY`.
 
 World frame everywhere: metres, radians, right-handed, z up. The 2D loader lives in the
 x–z plane (y = 0) so tasks and metrics read both systems the same way.
@@ -21,7 +31,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -75,18 +85,72 @@ class JointSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
-class SystemSpec:
-    """Everything static about a versioned system.
+class Gantry:
+    """TIP joints (trolley, hoist) whose positions *are* the tip's world x and z:
+    ``tip = (q[0], 0, q[1])``, in the world frame."""
 
-    ``kinematics`` names the kinematic structure of the TIP joints (``"gantry"`` for
-    the loader, ``"forwarder-crane"`` for the forwarder); the control package maps that
-    name to tip-position/Jacobian functions. ``control_rate`` and ``physics_rate`` are
-    defaults a protocol may override.
+
+@dataclass(frozen=True, kw_only=True)
+class SlewingCrane:
+    """TIP joints θ1 θ2 θ3 d (slew, boom, arm, telescope) of the crane of thesis fig. 4.4,
+    in the frame of `System.base_pose` (z up the slewing axis, x along the boom at
+    θ1 = 0). The link dimensions (m) are those of the figure; the machine's own geometry
+    is their one source (the forwarder copies them from `ForwarderGeometry`)."""
+
+    L1: float  # boom pivot above the foot of the slewing axis
+    L2: float  # main boom, pivot to arm pivot
+    L3: float  # outer boom, arm pivot to the telescope tip at d = 0
+    D1: float  # arm pivot offset perpendicular to the main boom
+    D2: float  # telescope axis offset perpendicular to the outer boom
+
+
+TipStructure = Gantry | SlewingCrane
+
+
+@dataclass(frozen=True, kw_only=True)
+class JointSticks:
+    """Which stick axis drives which crane joint in joint control, as the machine's own
+    levers do: ``tip`` one axis per TIP joint in spec order, ``rotator`` the axis of the
+    ROTATOR joint. Axis names are the operator input's (``left_x`` … ``right_twist``,
+    see `atvs_study.operators.base.AXES`); a protocol may override them per joint."""
+
+    tip: tuple[str, ...]
+    rotator: str
+
+
+Vector3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class GrappleAxes:
+    """How the grapple turns and what it holds, in the grapple's own frame.
+
+    ``rotator_axis``: +q of the ROTATOR joint turns the grapple about this axis; it is
+    also the world axis at rest (the grapple hangs with its frame aligned to the world's),
+    which is how an operator thinks of it. ``grip_axis``: a gripped log lies along it.
+    ``log_axis``: a log's long axis in the log's own frame.
+    """
+
+    rotator_axis: Vector3
+    grip_axis: Vector3
+    log_axis: Vector3 = (1.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SystemSpec:
+    """Everything static about a versioned system: what this machine is.
+
+    ``joints`` in the order of every joint vector; ``structure`` the kinematic structure
+    of the TIP joints; ``joint_sticks`` the stick axes of joint control; ``grapple`` the
+    grapple's axes. ``control_rate`` and ``physics_rate`` are defaults a protocol may
+    override.
     """
 
     name: str
     joints: tuple[JointSpec, ...]
-    kinematics: str
+    structure: TipStructure
+    joint_sticks: JointSticks
+    grapple: GrappleAxes
     control_rate: float = 100.0
     physics_rate: float = 1000.0
 
@@ -185,6 +249,25 @@ class Observation:
     contacts: tuple[Contact, ...] = field(default_factory=tuple)
 
 
+@dataclass(frozen=True, kw_only=True)
+class MujocoEngine:
+    """A MuJoCo system's ``mujoco.MjModel`` and ``mujoco.MjData`` (typed loosely so that
+    ``import sims`` does not import MuJoCo)."""
+
+    model: Any
+    data: Any
+
+
+@dataclass(frozen=True, kw_only=True)
+class PymunkEngine:
+    """A pymunk system's ``pymunk.Space``."""
+
+    space: Any
+
+
+Engine = MujocoEngine | PymunkEngine
+
+
 @runtime_checkable
 class System(Protocol):
     """A simulated machine behind the one interface the study runner knows."""
@@ -193,6 +276,21 @@ class System(Protocol):
 
     @property
     def time(self) -> float: ...
+
+    @property
+    def scenario(self) -> object:
+        """The scenario of the last reset (the system's default one before any)."""
+        ...
+
+    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) and rotation matrix (3, 3), now, of the frame the TIP
+        kinematics are written in (`SlewingCrane`: ``crane_base``; `Gantry`: the world)."""
+        ...
+
+    def engine(self) -> Engine | None:
+        """The physics engine's own objects now (a reset may rebuild them), for the 3D view
+        and the bench; None for a system without such an engine (a numpy stand-in)."""
+        ...
 
     def reset(self, scenario: object | None = None, seed: int = 0) -> Observation: ...
 

@@ -51,11 +51,15 @@ from pymunk._chipmunk import lib as _lib
 from sims.base import (
     Box,
     Contact,
+    Gantry,
+    GrappleAxes,
     JointKind,
     JointRole,
     JointSpec,
+    JointSticks,
     Observation,
     PidGains,
+    PymunkEngine,
     Scene,
     SystemSpec,
 )
@@ -129,7 +133,11 @@ def _spec() -> SystemSpec:
 
     return SystemSpec(
         name=NAME,
-        kinematics="gantry",
+        structure=Gantry(),
+        # the same hand positions as boom-tip control: a gantry's joints *are* the tip's x, z
+        joint_sticks=JointSticks(tip=("right_x", "right_y"), rotator="left_x"),
+        # the head turns in the x–z picture, about world −y; a gripped log lies along its x
+        grapple=GrappleAxes(rotator_axis=(0.0, -1.0, 0.0), grip_axis=(1.0, 0.0, 0.0)),
         control_rate=100.0,
         physics_rate=1000.0,
         joints=(
@@ -463,10 +471,18 @@ class Loader2D:
             log_radius=tuple(self._log_radius),
         )
 
-    # -- what tasks and metrics need beyond the interface ------------------------------
     @property
     def scenario(self) -> LoaderScenario:
         return self._scenario
+
+    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The gantry's kinematics are written in the world frame."""
+        return np.zeros(3), np.eye(3)
+
+    def engine(self) -> PymunkEngine:
+        return PymunkEngine(space=self.space)
+
+    # -- what tasks and metrics need beyond the interface ------------------------------
 
     def held(self) -> tuple[int, ...]:
         """Logs the grapple holds: met from below by at least one claw tip, and clear of

@@ -14,7 +14,7 @@ import numpy as np
 from atvs_study.bench.measure import positive
 from atvs_study.loop import Arbiter, Loop, LoopConfig, Recorder
 from atvs_study.operators.base import Operator
-from sims.base import System
+from sims.base import MujocoEngine, PymunkEngine, System
 
 
 class _MujocoTap:
@@ -25,7 +25,9 @@ class _MujocoTap:
 
         self.mujoco = mujoco
         self.state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
-        self.m, self.d = system.model, system.data  # type: ignore[attr-defined]
+        engine = system.engine()
+        assert isinstance(engine, MujocoEngine)
+        self.m, self.d = engine.model, engine.data
         self.states: list[np.ndarray] = []
         self.ctrls: list[np.ndarray] = []
         self.asleep: list[np.ndarray | None] = []
@@ -66,7 +68,9 @@ class _PymunkTap:
     def __init__(self, system: System) -> None:
         import pymunk
 
-        self.space = system.space  # type: ignore[attr-defined]
+        engine = system.engine()
+        assert isinstance(engine, PymunkEngine)
+        self.space = engine.space
         self.bodies = [b for b in self.space.bodies if b.body_type != pymunk.Body.STATIC]
         self.states: list[list[tuple[Any, float, Any, float]]] = []
         self._step = system.step
@@ -94,11 +98,11 @@ class _PymunkTap:
 
 
 def engine_tap(system: System) -> _MujocoTap | _PymunkTap:
-    """The raw-engine recorder for a system: MuJoCo if it exposes ``model``/``data``,
-    pymunk if it exposes ``space``."""
-    if hasattr(system, "model") and hasattr(system, "data"):
+    """The raw-engine recorder for a system, by the engine it declares (`System.engine`)."""
+    engine = system.engine()
+    if isinstance(engine, MujocoEngine):
         return _MujocoTap(system)
-    if hasattr(system, "space"):
+    if isinstance(engine, PymunkEngine):
         return _PymunkTap(system)
     raise TypeError(f"{system.spec.name}: neither a MuJoCo model nor a pymunk space to step")
 
@@ -217,8 +221,10 @@ def engine_vs_loop(
             parts.close()
         if elapsed < loop_best:
             loop_best, phases = elapsed, loop.phase_seconds()
-    data = getattr(system, "data", None)
-    warnings = int(sum(w.number for w in data.warning)) if data is not None else 0
+    engine = system.engine()
+    warnings = (
+        int(sum(w.number for w in engine.data.warning)) if isinstance(engine, MujocoEngine) else 0
+    )
     n_periods = round(seconds * config.control_rate)
     return EngineVsLoop(
         seconds=n_periods * config.period,

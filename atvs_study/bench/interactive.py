@@ -23,6 +23,7 @@ from atvs_study.bench.measure import (
     percentiles,
 )
 from atvs_study.bench.protocols import write_protocol
+from atvs_study.display import mujoco_pair
 from atvs_study.layout import SAMPLES_PARQUET, TRIAL_FILE
 from atvs_study.operators.base import AXES, N_AXES, N_BUTTONS, OperatorInput
 from sims.base import Observation
@@ -157,7 +158,7 @@ def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress
         from atvs_study.ui.window import PygameDisplay
 
         system = sims.make(name)
-        pair = (system.model, system.data) if hasattr(system, "model") else None
+        pair = mujoco_pair(system)
         window = PygameDisplay(mujoco=pair)
         display = _TimedDisplay(window)
         clock = _TimedClock(RealTimeClock())

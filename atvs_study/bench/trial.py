@@ -50,7 +50,7 @@ def study_trial(
 ) -> Build:
     """Parts of one trial as the dry run builds them: the pilot condition's mode, the first
     simulated participant's operator, and a `Recorder` in ``record_dir`` (None: no recorder)."""
-    from atvs_study.modes import make_arbiter
+    from atvs_study.modes import brief_for, make_arbiter
     from atvs_study.operators.population import draw_population
     from atvs_study.recording import Recorder as SampleRecorder
 
@@ -60,9 +60,8 @@ def study_trial(
 
     def build(sys_: System, rep: int) -> TrialParts:
         first = sys_.read()
-        operator = person.operator_for(
-            sys_, goal=goal, mode=mode, mode_params=params, trial_index=1
-        )
+        brief = brief_for(sys_, mode, params)
+        operator = person.operator_for(sys_, goal=goal, brief=brief, trial_index=1)
         arbiter = make_arbiter(sys_, mode, params, goal=goal, seed=seed)
         if record_dir is None:
             return TrialParts(operator=operator, arbiter=arbiter)

@@ -20,7 +20,8 @@ the joint-limit protection of algorithms 1–2: a joint within δ = ε·(range) 
 whose unprotected velocity points into that limit gets weight 0 and the others take over.
 
 The dimensions come from any object with ``L1 L2 L3 D1 D2`` attributes — in practice
-`sims.forwarder.ForwarderGeometry`, the one source the MuJoCo model is built from.
+the `sims.base.SlewingCrane` a system declares, copied from its one geometry source
+(`sims.forwarder.ForwarderGeometry`, which the MuJoCo model is built from).
 """
 
 from __future__ import annotations
@@ -30,8 +31,6 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
-
-from sims.base import JointRole, System
 
 
 class CraneDimensions(Protocol):
@@ -222,24 +221,6 @@ class CraneKinematics:
         self._pose = pose or (lambda: (np.zeros(3), np.eye(3)))
         self._rows_key: bytes | None = None
         self._rows_val: tuple[tuple[float, ...], ...] = ()
-
-    @classmethod
-    def for_system(cls, system: System) -> CraneKinematics:
-        """From ``system.geometry`` and the spec's TIP joints (slew, boom, arm, telescope)."""
-        idx = system.spec.indices(JointRole.TIP)
-        joints = [system.spec.joints[i] for i in idx]
-        names = tuple(j.name for j in joints)
-        if names != ("slew", "boom", "arm", "telescope"):
-            raise ValueError(f"forwarder-crane kinematics needs TIP joints slew boom arm "
-                             f"telescope in that order, got {names}")  # fmt: skip
-        return cls(
-            system.geometry,  # type: ignore[attr-defined]
-            idx,
-            np.array([j.lower for j in joints]),
-            np.array([j.upper for j in joints]),
-            np.array([j.speed_limit for j in joints]),
-            pose=getattr(system, "crane_base_pose", None),
-        )
 
     def _rows(self, q_tip: np.ndarray) -> tuple[tuple[float, ...], ...]:
         """`_jac_rows` at ``q_tip``, kept for the last joint positions seen (bit for bit):

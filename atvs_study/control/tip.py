@@ -1,19 +1,19 @@
-"""Tip kinematics behind one interface, chosen by the system's `spec.kinematics` name.
+"""Tip kinematics behind one interface, built from the structure the system declares.
 
 Modes and tasks command the boom tip (forwarder) or the hoist hanging point (loader) in
 world coordinates; a `TipKinematics` turns that into joint velocity references for the
-system's TIP joints (thesis §5.2.2). Each structure is one small class; the registry
-maps the name a system declares to its factory, so no loop ever asks which system it is.
+system's TIP joints (thesis §5.2.2). Each kinematic structure the systems can declare
+(`sims.base.TipStructure`: `Gantry`, `SlewingCrane`) is one small class here, so no loop
+ever asks which system it is; a new machine of a known structure needs nothing here.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
-from sims.base import JointRole, System
+from sims.base import Gantry, JointRole, SlewingCrane, System
 
 
 class TipKinematics(Protocol):
@@ -59,30 +59,23 @@ class GantryKinematics:
         return qd
 
 
-def _gantry(system: System) -> TipKinematics:
-    idx = system.spec.indices(JointRole.TIP)
-    joints = [system.spec.joints[i] for i in idx]
-    return GantryKinematics(
-        idx, np.array([j.lower for j in joints]), np.array([j.upper for j in joints])
-    )
-
-
-def _forwarder_crane(system: System) -> TipKinematics:
-    from atvs_study.control.kinematics import CraneKinematics
-
-    return CraneKinematics.for_system(system)
-
-
-_KINEMATICS: dict[str, Callable[[System], TipKinematics]] = {
-    "gantry": _gantry,
-    "forwarder-crane": _forwarder_crane,
-}
-
-
 def make_kinematics(system: System) -> TipKinematics:
-    """The tip kinematics for ``system``, by the structure its spec names."""
-    name = system.spec.kinematics
-    try:
-        return _KINEMATICS[name](system)
-    except KeyError:
-        raise KeyError(f"no tip kinematics for {name!r}; known: {sorted(_KINEMATICS)}") from None
+    """The tip kinematics for ``system``, from the structure its spec declares."""
+    spec = system.spec
+    structure = spec.structure
+    idx = spec.indices(JointRole.TIP)
+    joints = [spec.joints[i] for i in idx]
+    lower = np.array([j.lower for j in joints])
+    upper = np.array([j.upper for j in joints])
+    if isinstance(structure, Gantry):
+        return GantryKinematics(idx, lower, upper)
+    if isinstance(structure, SlewingCrane):
+        from atvs_study.control.kinematics import CraneKinematics
+
+        names = tuple(j.name for j in joints)
+        if len(names) != 4:
+            raise ValueError(f"{spec.name}: a slewing crane has four TIP joints (slew, boom, "
+                             f"arm, telescope), got {names}")  # fmt: skip
+        speed = np.array([j.speed_limit for j in joints])
+        return CraneKinematics(structure, idx, lower, upper, speed, pose=system.base_pose)
+    raise TypeError(f"{spec.name}: no tip kinematics for structure {structure!r}")

@@ -10,12 +10,22 @@ Public API used by the runner (the only names other packages import from here):
         SharedControl.done -> bool                      the automated task has finished
         SharedControl.state -> str                      mode/task state for HUD and log
 
-Simulated operators also use `Layout` (``SharedControl.layout``): ``axes_for`` /
-``input_for`` give the stick input that would produce given joint or tip velocities.
+    brief_for(system, mode, params) -> ModeBrief       what a simulated operator is told:
+        the role the registry declares, who works the grapple, and a stick `Layout`
+        whose ``axes_for`` / ``input_for`` give the stick input that would produce
+        given joint or tip velocities
 """
 
 from atvs_study.modes.layout import Layout, OperatorRef
 from atvs_study.modes.registry import mode_names, mode_spec
-from atvs_study.modes.shared import SharedControl, make_arbiter
+from atvs_study.modes.shared import SharedControl, brief_for, make_arbiter
 
-__all__ = ["Layout", "OperatorRef", "SharedControl", "make_arbiter", "mode_names", "mode_spec"]
+__all__ = [
+    "Layout",
+    "OperatorRef",
+    "SharedControl",
+    "brief_for",
+    "make_arbiter",
+    "mode_names",
+    "mode_spec",
+]

@@ -3,15 +3,12 @@
 Two layouts, chosen by the mode parameter ``control``:
 
 ``joint``  each axis drives one joint, as on the real machine's two joysticks. Which
-           axis drives which TIP joint depends on the kinematic structure, so the table
-           is keyed by `SystemSpec.kinematics` (like the tip kinematics registry):
-
-           forwarder (``forwarder-crane``): left x = slew, left y = main boom,
-           right y = outer boom (arm), right x = telescope, right twist = rotator — the
-           usual Scandinavian two-lever pattern;
-           loader (``gantry``): right x = trolley, right y = hoist, left x = rotator —
-           the same hand positions as its boom-tip layout, since a gantry's joints *are*
-           the tip's x and z.
+           axis drives which joint is the machine's own (`SystemSpec.joint_sticks`):
+           on the forwarder left x = slew, left y = main boom, right y = outer boom
+           (arm), right x = telescope, right twist = rotator — the usual Scandinavian
+           two-lever pattern; on the loader right x = trolley, right y = hoist,
+           left x = rotator — the same hand positions as its boom-tip layout, since a
+           gantry's joints *are* the tip's x and z.
 
            A protocol may override any of it with ``joint_axes``, e.g.
            ``"boom=-left_y,rotator=left_twist"`` (a leading ``-`` flips the sign).
@@ -41,13 +38,6 @@ import numpy as np
 from atvs_study.control.tip import TipKinematics
 from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, OperatorInput
 from sims.base import JointRole, Observation, SystemSpec
-
-# TIP joints in spec order, then the rotator, per kinematic structure.
-_JOINT_AXES: dict[str, tuple[tuple[str, ...], str]] = {
-    "forwarder-crane": (("left_x", "left_y", "right_y", "right_x"), "right_twist"),
-    "gantry": (("right_x", "right_y"), "left_x"),
-}
-_DEFAULT_JOINT_AXES = (("right_x", "right_y", "left_y", "left_x", "left_twist"), "right_twist")
 
 # Boom-tip layout: world x, y, z velocity from these axes; rotator from ROT_AXIS.
 TIP_AXES: tuple[str, str, str] = ("right_x", "left_y", "right_y")
@@ -125,7 +115,7 @@ class Layout:
         # joint control: each joint's (axis, sign); -1 = not on the sticks
         self.axis_of = np.full(n, -1)
         self.sign_of = np.ones(n)
-        tip_axes, rot_axis = _JOINT_AXES.get(spec.kinematics, _DEFAULT_JOINT_AXES)
+        tip_axes, rot_axis = spec.joint_sticks.tip, spec.joint_sticks.rotator
         for k, i in enumerate(self.tip):
             if k < len(tip_axes):
                 self.axis_of[i] = AXES.index(tip_axes[k])

@@ -1,13 +1,19 @@
-"""The registered shared-control modes: name → declared parameters and a factory.
+"""The registered shared-control modes: name → declared parameters, needs and a factory.
 
 Adding a mode is one module with a ``SPEC`` and a class with ``arbitrate``, plus one
-`Entry` line here. The flags say how the automation around the mode behaves:
-``drives`` (the task runs legs the automation drives; `manual` only watches progress),
-``automate_grip`` (the automation also closes/opens the claws: `autonomous` only), and
-``auto_start`` (the cycle starts without the start button: `guidance`, whose way points
-must exist while the operator drives) and ``stall_arrives`` (a leg whose tip stops near
-its end counts as arrived — blocked by the load touching down; not in `guidance`, where
-a still tip only means the operator paused).
+`Entry` here. What differs between modes outside their ``arbitrate`` is declared on the
+entry, never decided by the mode's name elsewhere:
+
+``operator_role``  the part the person at the sticks plays (`OperatorRole`: drive the
+                   crane, or supervise the automation and intervene)
+``drives``         the task runs legs the automation drives (`manual` only watches)
+``automate_grip``  the automation also closes/opens the claws (`autonomous` only); the
+                   operator then leaves the grapple alone
+``auto_start``     the cycle starts without the start button (`guidance`, whose way
+                   points must exist while the operator drives)
+``stall_arrives``  a leg whose tip stops near its end counts as arrived — blocked by the
+                   load touching down; not in `guidance`, where a still tip only means
+                   the operator paused
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from atvs_study.modes import autonomous, blending, guidance, manual, replanning,
 from atvs_study.modes.base import Machine, Mode
 from atvs_study.modes.layout import Layout
 from atvs_study.modes.params import ModeSpec, ParamValue
+from atvs_study.operators.brief import OperatorRole
 from sims.base import Scene
 
 Factory = Callable[[Machine, Mapping[str, ParamValue], Layout, Scene], Mode]
@@ -26,34 +33,50 @@ Factory = Callable[[Machine, Mapping[str, ParamValue], Layout, Scene], Mode]
 
 @dataclass(frozen=True, kw_only=True)
 class Entry:
+    """One registered mode (see the module docstring for the fields)."""
+
     spec: ModeSpec
     factory: Factory
+    operator_role: OperatorRole
     drives: bool = True
     automate_grip: bool = False
     auto_start: bool = False
-    stall_arrives: bool = True  # a leg whose tip stops near its end has arrived
+    stall_arrives: bool = True
 
 
 _MODES: dict[str, Entry] = {
     "manual": Entry(
-        spec=manual.SPEC, factory=lambda m, p, lay, sc: manual.Manual(m, p), drives=False
+        spec=manual.SPEC,
+        factory=lambda m, p, lay, sc: manual.Manual(m, p),
+        operator_role=OperatorRole.DRIVE,
+        drives=False,
     ),
-    "blending": Entry(spec=blending.SPEC, factory=lambda m, p, lay, sc: blending.Blending(m, p)),
+    "blending": Entry(
+        spec=blending.SPEC,
+        factory=lambda m, p, lay, sc: blending.Blending(m, p),
+        operator_role=OperatorRole.SUPERVISE,
+    ),
     "trajectory": Entry(
-        spec=trajectory.SPEC, factory=lambda m, p, lay, sc: trajectory.Trajectory(m, p)
+        spec=trajectory.SPEC,
+        factory=lambda m, p, lay, sc: trajectory.Trajectory(m, p),
+        operator_role=OperatorRole.SUPERVISE,
     ),
     "replanning": Entry(
-        spec=replanning.SPEC, factory=lambda m, p, lay, sc: replanning.Replanning(m, p)
+        spec=replanning.SPEC,
+        factory=lambda m, p, lay, sc: replanning.Replanning(m, p),
+        operator_role=OperatorRole.SUPERVISE,
     ),
     "guidance": Entry(
         spec=guidance.SPEC,
         factory=lambda m, p, lay, sc: guidance.Guidance(m, p, lay, sc),
+        operator_role=OperatorRole.DRIVE,
         auto_start=True,
         stall_arrives=False,
     ),
     "autonomous": Entry(
         spec=autonomous.SPEC,
         factory=lambda m, p, lay, sc: autonomous.Autonomous(m, p),
+        operator_role=OperatorRole.SUPERVISE,
         automate_grip=True,
     ),
 }
@@ -74,3 +97,14 @@ def entry(name: str) -> Entry:
 def mode_spec(name: str) -> ModeSpec:
     """The parameters a mode takes, with defaults, units and docs."""
     return entry(name).spec
+
+
+def resolve(name: str, params: Mapping[str, ParamValue] | None) -> dict[str, ParamValue]:
+    """``params`` checked against mode ``name``'s declared parameters, defaults filled in
+    (unknown names raise KeyError naming the known ones, bad values ValueError)."""
+    spec = entry(name).spec
+    try:
+        return spec.resolve(params or {})
+    except KeyError as err:
+        known = ", ".join(p.name for p in spec.params)
+        raise KeyError(f"mode {name!r} has no parameter {err.args[0]!r}; known: {known}") from None

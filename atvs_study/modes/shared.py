@@ -24,14 +24,15 @@ from collections.abc import Mapping
 import numpy as np
 
 from atvs_study.command import Command, Event
-from atvs_study.control.tip import make_kinematics
+from atvs_study.control.tip import TipKinematics, make_kinematics
 from atvs_study.control.trajectory import clamp
 from atvs_study.goal import TaskGoal
 from atvs_study.modes.base import Automation, Machine, Mode
 from atvs_study.modes.layout import Layout
 from atvs_study.modes.params import ParamValue
-from atvs_study.modes.registry import entry
+from atvs_study.modes.registry import entry, resolve
 from atvs_study.operators.base import BUTTONS, OperatorInput
+from atvs_study.operators.brief import ModeBrief
 from atvs_study.tasks.cycle import TaskConfig, WorkCycle
 from sims.base import Observation, System
 
@@ -138,6 +139,37 @@ class SharedControl:
         return out
 
 
+def stick_layout(
+    system: System, resolved: Mapping[str, ParamValue], kin: TipKinematics | None = None
+) -> Layout:
+    """The stick layout a mode's ``resolved`` parameters give on ``system`` (``kin``: the
+    tip kinematics when the caller has them already)."""
+    return Layout(
+        system.spec,
+        make_kinematics(system) if kin is None else kin,
+        control=str(resolved.get("control", "joint")),
+        tip_speed=float(resolved.get("tip_speed", 0.5)),
+        deadband=float(resolved.get("deadband", 0.05)),
+        joint_axes=str(resolved.get("joint_axes", "")),
+    )
+
+
+def brief_for(
+    system: System, mode: str, params: Mapping[str, ParamValue] | None = None
+) -> ModeBrief:
+    """What a simulated operator is told about ``mode`` with ``params`` on ``system``: the
+    part the registry declares for it, and a stick layout of its own (the same one the
+    arbiter builds, so the operator's idea of the sticks is the mode's)."""
+    e = entry(mode)
+    resolved = resolve(mode, params)
+    return ModeBrief(
+        role=e.operator_role,
+        sticks=stick_layout(system, resolved),
+        works_grapple=not e.automate_grip,
+        chains_legs=bool(resolved.get("chain", True)),
+    )
+
+
 def make_arbiter(
     system: System,
     mode: str,
@@ -149,21 +181,10 @@ def make_arbiter(
     """Build the arbiter for one trial: ``mode`` with ``params`` (validated against the
     mode's declared parameters; unknown names raise KeyError, bad values ValueError)."""
     e = entry(mode)
-    try:
-        resolved = e.spec.resolve(params or {})
-    except KeyError as err:
-        known = ", ".join(p.name for p in e.spec.params)
-        raise KeyError(f"mode {mode!r} has no parameter {err.args[0]!r}; known: {known}") from None
+    resolved = resolve(mode, params)
     kin = make_kinematics(system)
     machine = Machine(system.spec, kin)
-    layout = Layout(
-        system.spec,
-        kin,
-        control=str(resolved.get("control", "joint")),
-        tip_speed=float(resolved.get("tip_speed", 0.5)),
-        deadband=float(resolved.get("deadband", 0.05)),
-        joint_axes=str(resolved.get("joint_axes", "")),
-    )
+    layout = stick_layout(system, resolved, kin)
     scene = system.scene()
     defaults = TaskConfig()
     config = TaskConfig(

@@ -33,16 +33,15 @@ index (`SimulatedParticipant.rng_for`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 import numpy as np
 
 from atvs_study.goal import TaskGoal
+from atvs_study.operators.brief import ModeBrief
 from atvs_study.operators.motor import OperatorParams
 from atvs_study.operators.simulated import SimulatedOperator, make_simulated_operator
-from atvs_study.operators.sticks import TipStickLayout
-from sims.base import Scene, System
+from sims.base import System
 
 # parameter: (novice, expert). Parameters not listed keep the OperatorParams default.
 SKILL_PROFILE: dict[str, tuple[float, float]] = {
@@ -128,44 +127,17 @@ class SimulatedParticipant:
         """The generator of one trial: the same trial always draws the same numbers."""
         return np.random.default_rng(np.random.SeedSequence([self.seed, trial_index]))
 
-    def operator(
-        self,
-        *,
-        scene: Scene,
-        goal: TaskGoal,
-        mode: str,
-        mode_params: Mapping[str, object] | None,
-        layout: TipStickLayout,
-        trial_index: int,
+    def operator_for(
+        self, system: System, *, goal: TaskGoal, brief: ModeBrief, trial_index: int
     ) -> SimulatedOperator:
-        """This person's operator for one trial (``trial_index`` from 0 sets the practice)."""
+        """This person's operator for one trial on ``system`` in the mode ``brief``
+        describes (``trial_index`` from 0 sets the practice)."""
         return make_simulated_operator(
-            scene=scene,
+            system,
             goal=goal,
-            mode=mode,
-            mode_params=mode_params,
-            layout=layout,
+            brief=brief,
             params=self.params,
             rng=self.rng_for(trial_index),
-            trial_index=trial_index,
-        )
-
-    def operator_for(
-        self,
-        system: System,
-        *,
-        goal: TaskGoal,
-        mode: str,
-        mode_params: Mapping[str, object],
-        trial_index: int,
-    ) -> SimulatedOperator:
-        """`operator` on ``system``: its scene, and the stick layout its mode gives."""
-        return self.operator(
-            scene=system.scene(),
-            goal=goal,
-            mode=mode,
-            mode_params=mode_params,
-            layout=TipStickLayout.for_system(system, mode_params),
             trial_index=trial_index,
         )
 

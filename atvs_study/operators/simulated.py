@@ -24,12 +24,13 @@ The parameters (τ, T_N, noise, refractory interval, …) and the published sour
 default ranges are documented in `atvs_study.operators.motor`; the stick conversion is in
 `atvs_study.operators.sticks`, the task model in `atvs_study.operators.plan`.
 
-Behaviour per mode: in ``manual`` and ``guidance`` the operator drives the whole pick-and-
-place cycle itself (in ``guidance`` the mode's force acts through the compliant hand);
-in the shared modes (``blending``, ``trajectory``, ``replanning``) it keeps its hands off
-the sticks, presses ``start`` to hand the task to the automation, works the grapple
-where the mode leaves that manual, and intervenes on a predicted collision, a large
-swing or a stalled automation; in ``autonomous`` it only watches and intervenes.
+Behaviour per mode, as the mode's `ModeBrief` says (the registry declares it per mode):
+a driving operator (``manual``, ``guidance``) does the whole pick-and-place cycle itself
+(in ``guidance`` the mode's force acts through the compliant hand); a supervising one
+(``blending``, ``trajectory``, ``replanning``, ``autonomous``) keeps its hands off the
+sticks, presses ``start`` to hand the task to the automation, works the grapple where
+the mode leaves that to it (all but ``autonomous``), and intervenes on a predicted
+collision, a large swing or a stalled automation.
 
 Randomness: every draw comes from the ``numpy.random.Generator`` the caller passes in,
 so a seeded generator gives identical input sequences.
@@ -39,36 +40,19 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from enum import StrEnum
 
 import numpy as np
 
 from atvs_study.goal import TaskGoal
 from atvs_study.operators.base import BUTTONS, N_AXES, OperatorInput
+from atvs_study.operators.brief import ModeBrief, OperatorRole
 from atvs_study.operators.motor import OperatorParams, reaction_time, submovement
 from atvs_study.operators.plan import Decision, Percept, PickAndPlace, TaskModel, norm3, quat_x
 from atvs_study.operators.sticks import GUIDE_AXES, TipStickLayout, tip_axes
-from sims.base import Observation, Scene
+from sims.base import Observation, Scene, System
 
 _BUTTON_INDEX = {name: i for i, name in enumerate(BUTTONS)}
-
-
-class Role(StrEnum):
-    DRIVE = "drive"  # the operator moves the crane (manual, guidance)
-    SUPERVISE = "supervise"  # the automation moves it; the operator watches and intervenes
-
-
-# What the operator does in each registered mode. Modes not listed are supervised.
-MODE_ROLES: dict[str, Role] = {
-    "manual": Role.DRIVE,
-    "guidance": Role.DRIVE,
-    "blending": Role.SUPERVISE,
-    "trajectory": Role.SUPERVISE,
-    "replanning": Role.SUPERVISE,
-    "autonomous": Role.SUPERVISE,
-}
 
 
 # A crane moving slower than this (m/s), as judged over MOTION_SMOOTHING (s), stands still.
@@ -105,20 +89,19 @@ class SimulatedOperator:
         layout: TipStickLayout,
         rng: np.random.Generator,
         *,
-        role: Role = Role.DRIVE,
-        manual_grip: bool = True,
-        press_start: bool = False,
-        chain: bool = True,
+        brief: ModeBrief | None = None,
         scene: Scene | None = None,
     ) -> None:
         self.task = task
         self.params = params
         self.layout = layout
         self.rng = rng
-        self.role = role
-        self.manual_grip = manual_grip
-        self.press_start = press_start
-        self.chain = chain
+        # without a brief: a driving operator who works the grapple (tests, tools)
+        self.role = brief.role if brief is not None else OperatorRole.DRIVE
+        self.manual_grip = brief.works_grapple if brief is not None else True
+        self.chain = brief.chains_legs if brief is not None else True
+        # a supervisor hands the task to the automation with the start button
+        self.press_start = self.role is OperatorRole.SUPERVISE
         self.scene = scene
         self._views: deque[Observation] = deque()
         self._last_percept: Observation | None = None
@@ -298,7 +281,7 @@ class SimulatedOperator:
             self._wanted = frozenset()
         if p is not None:
             d = self.task.decide(p)
-            if self.role is Role.SUPERVISE:
+            if self.role is OperatorRole.SUPERVISE:
                 if self.press_start and not self._started:
                     self._started = True
                     self._pulse_start(t)
@@ -341,37 +324,30 @@ class SimulatedOperator:
 
 
 def make_simulated_operator(
+    system: System,
     *,
-    scene: Scene,
     goal: TaskGoal,
-    mode: str,
-    mode_params: Mapping[str, object] | None,
-    layout: TipStickLayout,
+    brief: ModeBrief,
     params: OperatorParams,
     rng: np.random.Generator,
     trial_index: int = 0,
 ) -> SimulatedOperator:
-    """The operator for one trial of ``mode`` with the system's ``scene`` and the ``goal``.
+    """The operator for one trial on ``system`` (freshly reset) in the mode ``brief``
+    describes, for the ``goal``.
 
     ``trial_index`` (0 for the first trial of the session) applies the practice effect.
     A supervising operator presses ``start`` once at the beginning, and again after each
-    grab or release when the mode does not chain legs (``mode_params["chain"]`` false).
-    ``mode_params["manual_grip"]`` (if a mode declares it) says whether the operator
-    works the grapple; otherwise it does in every mode but ``autonomous``.
+    grab or release when the mode does not chain legs.
     """
-    role = MODE_ROLES.get(mode, Role.SUPERVISE)
+    scene = system.scene()
+    layout = TipStickLayout.for_system(system, brief.sticks)
     practised = params.after_practice(trial_index)
-    mp = dict(mode_params or {})
-    manual_grip = bool(mp.get("manual_grip", mode != "autonomous"))
     task = PickAndPlace(scene, goal, practised, layout)
     return SimulatedOperator(
         task,
         practised,
         layout,
         rng,
-        role=role,
-        manual_grip=manual_grip,
-        press_start=role is Role.SUPERVISE,
-        chain=bool(mp.get("chain", True)),
+        brief=brief,
         scene=scene,
     )

@@ -1,28 +1,33 @@
 """Stick layout: how the simulated operator turns an intended tip velocity into stick
 positions (`tip_axes`), and the speeds it expects of full deflection on a system
 (`TipStickLayout.for_system`).
+
+The mode's own stick layout (`StickInverse`, built by `atvs_study.modes`) is handed in
+by whoever builds the operator; this module never imports the modes package.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from atvs_study.control.tip import TipKinematics
 from atvs_study.operators.base import AXES, N_AXES
 from sims.base import JointKind, JointRole, Observation, System, SystemSpec
 
-# Default rotator axis in the world frame, by the kinematic structure a system declares:
-# the loader's rotator turns the head in the x–z plane (about −y), a crane rotator turns
-# the grapple about the vertical.
-_ROTATOR_AXIS: dict[str, tuple[float, float, float]] = {"gantry": (0.0, -1.0, 0.0)}
-
 
 class StickInverse(Protocol):
-    """The inverse of a mode's stick layout (`atvs_study.modes.layout.Layout.axes_for`)."""
+    """What the operator reads of a mode's stick layout (`atvs_study.modes` builds it):
+    the inverse ``axes_for``, the system and kinematics it works on, its ``control``
+    (``"joint"`` or ``"tip"``) and full-deflection ``tip_speed`` (m/s, boom-tip control)."""
+
+    spec: SystemSpec
+    kin: TipKinematics
+    control: str
+    tip_speed: float
 
     def axes_for(
         self, obs: Observation, *, qd: np.ndarray | None = None, v_tip: np.ndarray | None = None
@@ -36,8 +41,8 @@ class TipStickLayout:
 
     ``tip_speed`` (m/s) and ``rotator_speed`` (rad/s) are what full deflection gives; the
     operator closes the loop on what it sees, so they only need to be roughly right.
-    ``sticks`` is the mode's own `atvs_study.modes.layout.Layout` when there is one: its
-    inverse ``axes_for`` then does the conversion (joint layouts need the IK there).
+    ``sticks`` is the mode's own stick layout when there is one: its inverse ``axes_for``
+    then does the conversion (joint layouts need the IK there).
     Without it, boom-tip control as described in `atvs_study.operators.base`:
     ``right_x``/``right_y`` move the tip along world x / z, ``left_y`` along world y,
     ``left_x`` turns the rotator. ``slew_center``: where a slewing crane's column stands
@@ -66,34 +71,29 @@ class TipStickLayout:
                 raise ValueError(f"TipStickLayout: unknown axis {name!r}; axes are {AXES}")
 
     @staticmethod
-    def for_system(
-        system: System, mode_params: Mapping[str, object] | None = None
-    ) -> TipStickLayout:
-        """The layout a mode with ``mode_params`` gives on ``system``: the modes package's
-        `Layout` from ``control``, ``tip_speed``, ``deadband`` and ``joint_axes``."""
+    def for_system(system: System, sticks: StickInverse) -> TipStickLayout:
+        """The layout the mode's stick layout ``sticks`` gives on ``system``."""
         spec = system.spec
-        mp = dict(mode_params or {})
         tip = [spec.joints[i] for i in spec.indices(JointRole.TIP)]
         linear = [j.speed_limit for j in tip if j.kind is JointKind.PRISMATIC]
         rot_idx = spec.indices(JointRole.ROTATOR)
-        control = str(mp.get("control", "joint"))
-        tip_speed = float(mp.get("tip_speed", 0.5))  # type: ignore[arg-type]
-        sticks = _mode_layout(system, control, tip_speed, mp)
-        centre = _slew_center(system)
-        if control != "tip":
+        tip_speed = sticks.tip_speed
+        slew = system.scene().slew
+        centre = slew.center if slew is not None else None
+        if sticks.control != "tip":
             # in joint control the joints' speed limits bound a straight tip move
             reach = _straight_tip_speed(sticks)
             tip_speed = reach if reach is not None else min(linear) if linear else 1.0
         return TipStickLayout(
             tip_speed=tip_speed,
             rotator_speed=float(spec.joints[rot_idx[0]].speed_limit) if rot_idx.size else 1.0,
-            rotator_axis=_ROTATOR_AXIS.get(spec.kinematics, (0.0, 0.0, 1.0)),
+            rotator_axis=spec.grapple.rotator_axis,
             sticks=sticks,
             rotator_joint=int(rot_idx[0]) if rot_idx.size else None,
             n_joints=len(spec.joints),
             slew_center=centre,
             # in boom-tip control the mode's tip speed bounds a swing like any move
-            slew_rate=_slew_rate(sticks, centre) if centre and control != "tip" else 0.0,
+            slew_rate=_slew_rate(sticks, centre) if centre and sticks.control != "tip" else 0.0,
             claw_rate=_claw_rate(spec),
         )
 
@@ -107,22 +107,9 @@ def _claw_rate(spec: SystemSpec) -> float:
     return float(j.speed_limit / (j.upper - j.lower)) if j.upper > j.lower else 1.0
 
 
-def _slew_center(system: System) -> tuple[float, float] | None:
-    """The world (x, y) of a slewing crane's axis: the ``crane_base`` pose a system with a
-    slewing crane exposes (DESIGN.md, the forwarder), else None."""
-    pose = getattr(system, "crane_base_pose", None)
-    if pose is None:
-        return None
-    pos, _ = pose()
-    return (float(pos[0]), float(pos[1]))
-
-
-def _mid_pose(sticks: StickInverse) -> tuple[object, np.ndarray, np.ndarray] | None:
+def _mid_pose(sticks: StickInverse) -> tuple[TipKinematics, np.ndarray, np.ndarray]:
     """(kinematics, TIP joints at the middle of their ranges, their speed limits)."""
-    kin = getattr(sticks, "kin", None)
-    spec = getattr(sticks, "spec", None)
-    if kin is None or spec is None:
-        return None
+    kin, spec = sticks.kin, sticks.spec
     joints = [spec.joints[i] for i in np.asarray(kin.joints, dtype=int)]
     lo = np.array([j.lower for j in joints])
     hi = np.array([j.upper for j in joints])
@@ -130,21 +117,20 @@ def _mid_pose(sticks: StickInverse) -> tuple[object, np.ndarray, np.ndarray] | N
     return kin, q, np.array([j.speed_limit for j in joints])
 
 
-def _max_speed(kin: object, q: np.ndarray, limit: np.ndarray, direction: np.ndarray) -> float:
+def _max_speed(
+    kin: TipKinematics, q: np.ndarray, limit: np.ndarray, direction: np.ndarray
+) -> float:
     """The largest tip speed along unit ``direction`` with every joint within its limit."""
-    qd = np.asarray(kin.joint_velocities(q, direction), dtype=float)  # type: ignore[attr-defined]
+    qd = np.asarray(kin.joint_velocities(q, direction), dtype=float)
     ratio = float(np.max(np.abs(qd) / limit))
-    along = float(direction @ (np.asarray(kin.jacobian(q), dtype=float) @ qd))  # type: ignore[attr-defined]
+    along = float(direction @ (np.asarray(kin.jacobian(q), dtype=float) @ qd))
     return along / ratio if ratio > 0 else 0.0
 
 
-def _slew_rate(sticks: StickInverse | None, centre: tuple[float, float]) -> float:
+def _slew_rate(sticks: StickInverse, centre: tuple[float, float]) -> float:
     """Swing rate (rad/s) of a coordinated move around the column, at the mid pose."""
-    mid = _mid_pose(sticks) if sticks is not None else None
-    if mid is None:
-        return 0.0
-    kin, q, limit = mid
-    rel = np.asarray(kin.tip(q), dtype=float)[:2] - np.asarray(centre)  # type: ignore[attr-defined]
+    kin, q, limit = _mid_pose(sticks)
+    rel = np.asarray(kin.tip(q), dtype=float)[:2] - np.asarray(centre)
     r = float(np.linalg.norm(rel))
     if r < 1e-6:
         return 0.0
@@ -152,16 +138,13 @@ def _slew_rate(sticks: StickInverse | None, centre: tuple[float, float]) -> floa
     return _max_speed(kin, q, limit, tangent) / r
 
 
-def _straight_tip_speed(sticks: StickInverse | None) -> float | None:
+def _straight_tip_speed(sticks: StickInverse) -> float | None:
     """The speed a straight tip move keeps along every world axis the crane can move,
     with each joint within its speed limit, at the middle of the TIP joints' ranges: what
     an operator in joint control can expect of a coordinated move (m/s). The loader's
     gantry gives its hoist speed; the forwarder's crane about 1 m/s (its radial speed)."""
-    mid = _mid_pose(sticks) if sticks is not None else None
-    if mid is None:
-        return None
-    kin, q, limit = mid
-    jac = np.asarray(kin.jacobian(q), dtype=float)  # type: ignore[attr-defined]
+    kin, q, limit = _mid_pose(sticks)
+    jac = np.asarray(kin.jacobian(q), dtype=float)
     speeds = []
     for k in range(3):
         if np.linalg.norm(jac[k]) < 1e-9:
@@ -170,29 +153,6 @@ def _straight_tip_speed(sticks: StickInverse | None) -> float | None:
         if speed > 0:
             speeds.append(speed)
     return min(speeds) if speeds else None
-
-
-def _mode_layout(
-    system: System, control: str, tip_speed: float, mp: Mapping[str, object]
-) -> StickInverse | None:
-    """The modes package's layout for this system, or None where it cannot be built."""
-    try:
-        from atvs_study.control.tip import make_kinematics
-        from atvs_study.modes.layout import Layout
-    except ImportError:  # the operator works without the modes package (tests, tools)
-        return None
-    try:
-        kin = make_kinematics(system)
-    except (KeyError, ImportError):
-        return None
-    return Layout(
-        system.spec,
-        kin,
-        control=control,
-        tip_speed=tip_speed,
-        deadband=float(mp.get("deadband", 0.05)),  # type: ignore[arg-type]
-        joint_axes=str(mp.get("joint_axes", "")),
-    )
 
 
 _AXIS_INDEX = {name: i for i, name in enumerate(AXES)}

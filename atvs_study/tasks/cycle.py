@@ -37,7 +37,7 @@ from atvs_study.control.planner import Carried, Planner, PlannerConfig
 from atvs_study.control.trajectory import closest_point, point_at, segment_index, vnorm
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
-from atvs_study.tasks.grapple import axis_error, grapple_frame, rotate, within_limits
+from atvs_study.tasks.grapple import axis_error, rotate, within_limits
 from atvs_study.tasks.placement import place_xy
 from sims.base import JointRole, Observation, Scene, SystemSpec
 
@@ -102,7 +102,7 @@ class WorkCycle:
             scene,
             PlannerConfig(clearance=self.config.clearance, style=self.config.planner_style),
         )
-        self.frame = grapple_frame(spec.kinematics)
+        self.frame = spec.grapple
         slew = scene.slew
         self._slew_joint = (
             spec.index(slew.joint) if slew is not None and slew.joint in spec.joint_names else None

@@ -1,50 +1,15 @@
-"""Grapple orientation: which way the rotator turns the grapple, and how far it must turn.
+"""Grapple orientation: how far the rotator must turn the grapple to line it up with a log.
 
-What differs between machines is data in a small registry keyed by the kinematic
-structure the system declares (`SystemSpec.kinematics`), like the tip kinematics: the
-rotator's axis and the axis a gripped log lies along, both in the grapple's own frame.
-
-* loader (``gantry``): the head turns in the x–z picture, about world −y, and a gripped
-  log lies along the head's x;
-* forwarder (``forwarder-crane``): the rotator turns the hanging grapple about its own
-  z, and the claws (hinged about the grapple's x) hold a log along the grapple's x.
-
-Logs are long bodies along their own x in both simulators.
+Which way the rotator turns the grapple, and along which axis a gripped log lies, are
+data of the machine (`sims.base.GrappleAxes` in `SystemSpec.grapple`); this module is
+the geometry on top of them, the same for every machine. Quaternions are (w, x, y, z).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
-
-
-@dataclass(frozen=True, kw_only=True)
-class GrappleFrame:
-    rotator_axis: tuple[float, float, float]  # grapple frame; +q_rotator turns about it
-    grip_axis: tuple[float, float, float]  # grapple frame; a gripped log lies along it
-    log_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)  # log frame: its long axis
-
-
-_FRAMES: dict[str, GrappleFrame] = {
-    "gantry": GrappleFrame(rotator_axis=(0.0, -1.0, 0.0), grip_axis=(1.0, 0.0, 0.0)),
-    "forwarder-crane": GrappleFrame(rotator_axis=(0.0, 0.0, 1.0), grip_axis=(1.0, 0.0, 0.0)),
-}
-
-
-def register_frame(kinematics: str, frame: GrappleFrame) -> None:
-    """Declare the grapple frame of a new kinematic structure (tests, new machines)."""
-    _FRAMES[kinematics] = frame
-
-
-def grapple_frame(kinematics: str) -> GrappleFrame:
-    try:
-        return _FRAMES[kinematics]
-    except KeyError:
-        raise KeyError(
-            f"no grapple frame for kinematics {kinematics!r}; known: {sorted(_FRAMES)}"
-        ) from None
 
 
 def rotate(quat: np.ndarray, v: np.ndarray | tuple[float, ...]) -> np.ndarray:

@@ -22,13 +22,17 @@ import numpy as np
 from sims.base import (
     Box,
     Contact,
+    GrappleAxes,
     JointKind,
     JointRole,
     JointSpec,
+    JointSticks,
+    MujocoEngine,
     Observation,
     PidGains,
     Scene,
     SlewColumn,
+    SlewingCrane,
     SystemSpec,
 )
 from sims.forwarder.geometry import ForwarderGeometry
@@ -136,7 +140,15 @@ def make_spec(g: ForwarderGeometry, *, hydraulic: bool = False) -> SystemSpec:
     return SystemSpec(
         name=NAME,
         joints=tuple(joints),
-        kinematics="forwarder-crane",
+        structure=SlewingCrane(L1=g.L1, L2=g.L2, L3=g.L3, D1=g.D1, D2=g.D2),
+        # the usual Scandinavian two-lever pattern: left x slew, left y main boom, right y
+        # outer boom (arm), right x telescope, right twist rotator
+        joint_sticks=JointSticks(
+            tip=("left_x", "left_y", "right_y", "right_x"), rotator="right_twist"
+        ),
+        # the rotator turns the hanging grapple about its own z; the claws (hinged about
+        # the grapple's x) hold a log along the grapple's x
+        grapple=GrappleAxes(rotator_axis=(0.0, 0.0, 1.0), grip_axis=(1.0, 0.0, 0.0)),
         control_rate=CONTROL_RATE,
         physics_rate=PHYSICS_RATE,
     )
@@ -436,11 +448,15 @@ class Forwarder830:
             slew=slew,
         )
 
-    # --- extras the kinematics and tasks use ------------------------------------------
-    def crane_base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation matrix of the fig. 4.4 frame (``crane_base``)."""
         d = self.data
         return d.xpos[self._crane_base].copy(), d.xmat[self._crane_base].reshape(3, 3).copy()
+
+    def engine(self) -> MujocoEngine:
+        return MujocoEngine(model=self.model, data=self.data)
+
+    # --- internals ---------------------------------------------------------------------
 
     def _held(self, claw: np.ndarray | None) -> tuple[int, ...]:
         """Logs the grapple holds (``claw`` from `_pair_claw`, None without contacts).

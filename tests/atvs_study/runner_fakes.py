@@ -27,9 +27,12 @@ from atvs_study.runner import RunHooks, TrialContext
 from sims.base import (
     Box,
     Contact,
+    Gantry,
+    GrappleAxes,
     JointKind,
     JointRole,
     JointSpec,
+    JointSticks,
     Observation,
     PidGains,
     Scene,
@@ -71,7 +74,11 @@ class Shuttle:
     def __init__(self) -> None:
         self.spec = SystemSpec(
             name=NAME,
-            kinematics="none",
+            # a rail along world x; its tests script the automation, so no tip kinematics
+            # are ever built from this description
+            structure=Gantry(),
+            joint_sticks=JointSticks(tip=("right_x",), rotator="left_x"),
+            grapple=GrappleAxes(rotator_axis=(0.0, 0.0, 1.0), grip_axis=(1.0, 0.0, 0.0)),
             joints=(_joint("x", JointRole.TIP, -1.0, 4.0), _joint("claw", JointRole.CLAW, 0, 1)),
         )
         self._scenario = ShuttleScenario()
@@ -84,6 +91,12 @@ class Shuttle:
     @property
     def time(self) -> float:
         return self.t
+
+    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(3), np.eye(3)
+
+    def engine(self) -> None:
+        return None  # numpy only: no 3D view, nothing for the bench to step
 
     def reset(self, scenario: object | None = None, seed: int = 0) -> Observation:
         if scenario is not None:

@@ -396,10 +396,10 @@ def test_a_trial_does_not_depend_on_where_the_trial_before_left_the_machine(tmp_
     for _ in range(150):  # swing the loaded crane: the machine rocks on its tyres
         used.actuate(u)
         used.step(0.01, 5)
-    base_before, _ = used.crane_base_pose()
+    base_before, _ = used.base_pose()
     fresh = session(sims.make("forwarder830-v1"), tmp_path / "fresh")
     again = session(used, tmp_path / "used")
-    base_fresh, _ = sims.make("forwarder830-v1").crane_base_pose()
+    base_fresh, _ = sims.make("forwarder830-v1").base_pose()
     assert np.abs(base_before - base_fresh).max() > 1e-4  # the used machine had moved
     assert len(fresh) == len(again) == 1
     assert_same_trial_data(fresh[0], again[0])

@@ -63,7 +63,7 @@ def test_tip_and_jacobian_match_mujoco(forwarder) -> None:
         d.qpos[qadr] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        pos, rot = forwarder.crane_base_pose()
+        pos, rot = forwarder.base_pose()
         mujoco.mj_jacSite(m, d, jacp, None, site)
         np.testing.assert_allclose(pos + rot @ tip_position(q, G), d.site_xpos[site], atol=1e-9)
         np.testing.assert_allclose(rot @ jacobian(q, G), jacp[:, dof], atol=1e-9)

@@ -7,7 +7,7 @@ from numpy.testing import assert_allclose
 from atvs_study.control.tip import make_kinematics
 from atvs_study.modes.layout import Layout, parse_joint_axes
 from atvs_study.operators.base import AXES, OperatorInput
-from sims.base import JointRole
+from sims.base import Gantry, JointRole
 from tests.atvs_study.modes_support import SYSTEMS, axes, buttons, make_system
 
 
@@ -27,7 +27,7 @@ def test_axes_for_inverts_the_layout(name, control):
         a = np.zeros(len(AXES))
         # outside the dead-band, small enough that no joint saturates
         a[used] = rng.choice([-1.0, 1.0], used.size) * rng.uniform(0.06, 0.3, used.size)
-        if system.spec.kinematics == "gantry" and control == "tip":
+        if isinstance(system.spec.structure, Gantry) and control == "tip":
             a[AXES.index("left_y")] = 0.0  # a planar crane has no world-y motion
         ref = lay.refs(OperatorInput(a, buttons()), obs)
         back = lay.axes_for(obs, qd=ref.qd)

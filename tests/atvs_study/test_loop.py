@@ -8,9 +8,12 @@ from atvs_study.loop import PHASES, Loop, LoopConfig, StepRecord
 from atvs_study.operators.base import NullOperator, OperatorInput
 from sims.base import (
     Box,
+    Gantry,
+    GrappleAxes,
     JointKind,
     JointRole,
     JointSpec,
+    JointSticks,
     Observation,
     PidGains,
     Scene,
@@ -29,7 +32,11 @@ class Slider:
         self.mass = mass
         self.spec = SystemSpec(
             name="slider-test",
-            kinematics="none",
+            # a rail along world x; its tests script the automation, so no tip kinematics
+            # are ever built from this description
+            structure=Gantry(),
+            joint_sticks=JointSticks(tip=("right_x",), rotator="left_x"),
+            grapple=GrappleAxes(rotator_axis=(0.0, 0.0, 1.0), grip_axis=(1.0, 0.0, 0.0)),
             joints=(
                 JointSpec(
                     name="x",
@@ -86,6 +93,16 @@ class Slider:
     def scene(self) -> Scene:
         box = Box(name="all", center=(0, 0, 0), half_size=(100, 1, 1))
         return Scene(regions=(box,), obstacles=(), workspace=box)
+
+    @property
+    def scenario(self) -> None:
+        return None
+
+    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(3), np.eye(3)
+
+    def engine(self) -> None:
+        return None
 
 
 class ConstantSpeed:

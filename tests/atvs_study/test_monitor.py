@@ -12,9 +12,12 @@ from atvs_study.protocol import TaskSpec
 from sims.base import (
     Box,
     Contact,
+    Gantry,
+    GrappleAxes,
     JointKind,
     JointRole,
     JointSpec,
+    JointSticks,
     Observation,
     PidGains,
     Scene,
@@ -24,7 +27,11 @@ from sims.motors import LinearMotorParams
 
 SPEC = SystemSpec(
     name="test",
-    kinematics="none",
+    # a rail along world x; its tests script the automation, so no tip kinematics
+    # are ever built from this description
+    structure=Gantry(),
+    joint_sticks=JointSticks(tip=("right_x",), rotator="left_x"),
+    grapple=GrappleAxes(rotator_axis=(0.0, 0.0, 1.0), grip_axis=(1.0, 0.0, 0.0)),
     joints=(
         JointSpec(
             name="x",

@@ -245,7 +245,7 @@ def test_the_forwarder_scene_has_its_column_and_the_work_cycle_plans_around_it()
 
     system = make_system("forwarder830-v1")
     scene = system.scene()
-    base, _ = system.crane_base_pose()
+    base, _ = system.base_pose()
     assert scene.slew is not None and scene.slew.joint == "slew"
     assert scene.slew.center == pytest.approx(tuple(base[:2]))
     assert (scene.slew.lower, scene.slew.upper) == system.geometry.slew_range

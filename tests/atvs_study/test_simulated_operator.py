@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from atvs_study.goal import TaskGoal
+from atvs_study.modes import brief_for
 from atvs_study.operators.base import AXES, BUTTONS, OperatorInput
+from atvs_study.operators.brief import OperatorRole
 from atvs_study.operators.motor import OperatorParams, reaction_time, submovement
 from atvs_study.operators.plan import GoToPoint, alignment_error
 from atvs_study.operators.population import (
@@ -16,7 +18,7 @@ from atvs_study.operators.population import (
 )
 from atvs_study.operators.replay_operator import ReplayExhausted, ReplayOperator
 from atvs_study.operators.scripted import ScriptedOperator, Segment
-from atvs_study.operators.simulated import Role, SimulatedOperator, make_simulated_operator
+from atvs_study.operators.simulated import SimulatedOperator, make_simulated_operator
 from atvs_study.operators.sticks import TipStickLayout
 from sims.base import Observation
 
@@ -272,11 +274,9 @@ def _operator_loop(system, make_arbiter, goal: TaskGoal, params: OperatorParams,
 
     system.reset(seed=seed)
     op = make_simulated_operator(
-        scene=system.scene(),
+        system,
         goal=goal,
-        mode=mode,
-        mode_params={},
-        layout=TipStickLayout.for_system(system, {}),
+        brief=brief_for(system, mode),
         params=params,
         rng=np.random.default_rng(seed),
     )
@@ -317,7 +317,7 @@ def test_shared_mode_needs_less_input_than_manual():
     done_m, _, _, act_manual, op_m = _trial(params, "manual", 0)
     done_s, _, _, act_shared, op_s = _trial(params, "trajectory", 0)
     assert done_m and done_s
-    assert op_s.role is Role.SUPERVISE and op_m.role is Role.DRIVE
+    assert op_s.role is OperatorRole.SUPERVISE and op_m.role is OperatorRole.DRIVE
     assert act_shared < 0.5 * act_manual
 
 
@@ -373,7 +373,7 @@ def test_forwarder_experts_deliver_the_log_faster_and_on_a_shorter_path_than_nov
 def test_forwarder_shared_mode_completes_with_the_operator_supervising():
     t, op = _forwarder_trial(params_for_skill(1.0), "trajectory")
     assert t is not None and t < FORWARDER_LIMIT
-    assert op.role is Role.SUPERVISE
+    assert op.role is OperatorRole.SUPERVISE
 
 
 def test_the_operator_sees_a_log_as_delivered_as_the_trial_monitor_does():
@@ -387,7 +387,8 @@ def test_the_operator_sees_a_log_as_delivered_as_the_trial_monitor_does():
     view = system.read()
     scene = system.scene()
     b = scene.region(GOAL.target)
-    task = PickAndPlace(scene, GOAL, OperatorParams(), TipStickLayout.for_system(system, {}))
+    layout = TipStickLayout.for_system(system, brief_for(system, "manual").sticks)
+    task = PickAndPlace(scene, GOAL, OperatorParams(), layout)
     top = np.array([b.center[0], 0.0, b.center[2] + b.half_size[2]])
     quat = np.array([[1.0, 0.0, 0.0, 0.0]])
     above = dataclasses.replace(view, log_pos=top[None] + [0, 0, 0.01], log_quat=quat, held=())
