@@ -22,35 +22,20 @@ import numpy as np
 from sims.base import (
     Box,
     Contact,
-    GrappleAxes,
-    JointKind,
-    JointRole,
-    JointSpec,
-    JointSticks,
     MujocoEngine,
     Observation,
-    PidGains,
     Scene,
     SlewColumn,
-    SlewingCrane,
-    SystemSpec,
 )
 from sims.forwarder.geometry import ForwarderGeometry
-from sims.forwarder.model import ACTUATED, WHEELS, build
+from sims.forwarder.machine_mjcf import ACTUATED
+from sims.forwarder.model import build
 from sims.forwarder.scenario import ForwarderScenario
+from sims.forwarder.spec import make_spec
 from sims.motors import (
-    HingeMotorParams,
     HydraulicDrive,
-    HydraulicParams,
-    LinearMotorParams,
     MotorDrive,
 )
-
-NAME = "forwarder830-v1"
-PHYSICS_RATE = 500.0  # Hz; implicitfast is stable here with the damped, armatured joints
-CONTROL_RATE = 100.0
-U_LIMIT = 1.0  # control signals are normalised: ±1 is a full valve / full motor
-U_LIN = 0.25  # eqs. 5.5/5.6 slope: 98 % of peak effort at |u| = 1
 
 # Geoms whose contacts with a log or the grapple are reported (the rest are internal).
 _REPORTED_PREFIXES = ("ground", "bunk", "stake", "gate", "cab", "engine", "pedestal", "wheel")
@@ -66,92 +51,6 @@ _REPORTED_NAMES = ("rear_frame", "front_frame")
 HELD_GRASP_SPEED = 0.1  # m/s
 HELD_KEEP_SPEED = 0.3  # m/s
 HELD_GRACE = 0.05  # s
-
-
-def make_spec(g: ForwarderGeometry, *, hydraulic: bool = False) -> SystemSpec:
-    """Joints in the data contract's order: slew boom arm telescope rotator claw steer wheels.
-
-    Hinge motors use ω_opt = 0 and ω_width = 2·(nominal speed), so the effort is nearly
-    flat over the working speeds and vanishes well beyond them. Gains were tuned on the
-    model with step responses (see the README); the hydraulic variant gets its own,
-    lower-bandwidth gains because of the 60 ms dead time and the valve lag.
-    """
-    inf = math.inf
-    # name, kind, role, range, speed, effort, (kp, ki) of the direct motor, valve lag
-    rows = [
-        ("slew", "h", JointRole.TIP, g.slew_range, g.slew_speed, g.slew_torque,
-         (2.0, 4.0), 0.08),
-        ("boom", "h", JointRole.TIP, g.boom_range, g.boom_speed, g.boom_torque,
-         (0.6, 8.0), 0.1),
-        ("arm", "h", JointRole.TIP, g.arm_range, g.arm_speed, g.arm_torque,
-         (0.6, 8.0), 0.1),
-        ("telescope", "p", JointRole.TIP, g.telescope_range, g.telescope_speed,
-         g.telescope_force, (0.08, 6.0), 0.06),
-        ("rotator", "h", JointRole.ROTATOR, (-inf, inf), g.rotator_speed, g.rotator_torque,
-         (0.05, 4.0), 0.03),
-        ("claw", "h", JointRole.CLAW, g.claw_range, g.claw_speed, g.claw_torque,
-         (0.05, 5.0), 0.03),
-        ("steer", "h", JointRole.STEER, g.steer_range, g.steer_speed, g.steer_torque,
-         (2.0, 8.0), 0.08),
-    ]  # fmt: skip
-    rows += [
-        (w, "h", JointRole.WHEEL, (-inf, inf), g.wheel_speed, g.wheel_torque,
-         (0.1, 1.5), 0.05)
-        for w in WHEELS
-    ]  # fmt: skip
-    joints = []
-    for name, kind, role, (lo, hi), speed, effort, direct, lag in rows:
-        if kind == "h":
-            motor = HingeMotorParams(
-                tau_max=effort, omega_opt=0.0, omega_width=2.0 * speed, u_lin=U_LIN
-            )
-        else:
-            motor = LinearMotorParams(f_max=effort, u_lin=U_LIN)
-        if hydraulic:
-            # The valve drive is a lagged, delayed velocity source of gain G = speed/u:
-            # an integral crossover near 3 rad/s keeps clear of the ~0.15 s lag + delay.
-            plant_gain = 1.2 * speed / U_LIMIT
-            kp, ki = 0.4 / plant_gain, 3.0 / plant_gain
-        else:
-            kp, ki = direct
-        joints.append(
-            JointSpec(
-                name=name,
-                kind=JointKind.HINGE if kind == "h" else JointKind.PRISMATIC,
-                role=role,
-                lower=lo,
-                upper=hi,
-                speed_limit=speed,
-                u_limit=U_LIMIT,
-                motor=motor,
-                gains=PidGains(kp=kp, ki=ki),
-                # The flow limit sits 20 % above the nominal speed so the PID has headroom.
-                hydraulic=HydraulicParams(
-                    dead_time=0.06,
-                    valve_lag=lag,
-                    speed_limit=1.2 * speed,
-                    effort_max=effort,
-                    u_max=U_LIMIT,
-                )
-                if hydraulic
-                else None,
-            )
-        )
-    return SystemSpec(
-        name=NAME,
-        joints=tuple(joints),
-        structure=SlewingCrane(L1=g.L1, L2=g.L2, L3=g.L3, D1=g.D1, D2=g.D2),
-        # the usual Scandinavian two-lever pattern: left x slew, left y main boom, right y
-        # outer boom (arm), right x telescope, right twist rotator
-        joint_sticks=JointSticks(
-            tip=("left_x", "left_y", "right_y", "right_x"), rotator="right_twist"
-        ),
-        # the rotator turns the hanging grapple about its own z; the claws (hinged about
-        # the grapple's x) hold a log along the grapple's x
-        grapple=GrappleAxes(rotator_axis=(0.0, 0.0, 1.0), grip_axis=(1.0, 0.0, 0.0)),
-        control_rate=CONTROL_RATE,
-        physics_rate=PHYSICS_RATE,
-    )
 
 
 class Forwarder830:
