@@ -1,29 +1,44 @@
-"""File names of the recorded data layout (docs/data-layout.md, schema version 1).
+"""The recorded data layout as analysis reads it (docs/data-layout.md, schema version 1).
 
-``atvs_study/layout.py`` owns these names for the writer; analysis must not import it,
-so the reader keeps its own copy and checks the schema version of every file it reads.
+The file names, the schema version and the trial key are defined once, in
+`atvs_study.data_layout`, which imports nothing but the standard library: analysis
+takes them from there and stays independent of the runner and the simulators (see
+tests/analysis/test_boundaries.py). It checks the schema version of every file it reads.
+
+``AXES`` and ``TLX_SCALES`` name columns and answers of the recorded files; their
+definitions belong to the operator and the questionnaire on the writer's side, which
+analysis must not import, so they are repeated here and a test checks they agree.
 """
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 1
-
-SESSION_FILE = "session.json"
-PROTOCOL_COPY = "protocol.toml"
-TLX_GLOB = "tlx-*.json"
-TRIAL_FILE = "trial.json"
-SAMPLES_PARQUET = "samples.parquet"
-SAMPLES_STREAM = "samples.arrows"
-EVENTS_FILE = "events.jsonl"
+from atvs_study.data_layout import (
+    EVENTS_FILE,
+    PROTOCOL_COPY,
+    SAMPLES_PARQUET,
+    SAMPLES_STREAM,
+    SESSION_FILE,
+    TLX_GLOB,
+    TRIAL_FILE,
+    TRIAL_KEY,
+    trial_id,
+)
+from atvs_study.data_layout import SCHEMA as SCHEMA_VERSION
 
 AXES = ("left_x", "left_y", "left_twist", "right_x", "right_y", "right_twist")
 TLX_SCALES = ("mental", "physical", "temporal", "performance", "effort", "frustration")
 
-# Keys of one trial: participant ids are unique within a study, sessions within a
-# participant, trial indices within a session.
-TRIAL_KEY = ("study", "participant", "session", "index")
-
-
-def trial_id(study: str, participant: str, session: str, index: int) -> str:
-    """A stable string naming one trial, e.g. ``pilot-loader/P07/s1/3``."""
-    return f"{study}/{participant}/{session}/{int(index)}"
+__all__ = [
+    "AXES",
+    "EVENTS_FILE",
+    "PROTOCOL_COPY",
+    "SAMPLES_PARQUET",
+    "SAMPLES_STREAM",
+    "SCHEMA_VERSION",
+    "SESSION_FILE",
+    "TLX_GLOB",
+    "TLX_SCALES",
+    "TRIAL_FILE",
+    "TRIAL_KEY",
+    "trial_id",
+]

@@ -35,9 +35,9 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import pandas as pd
 
+from atvs_study.data_layout import SAMPLES_PARQUET, SESSION_FILE
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
-from atvs_study.layout import SAMPLES_PARQUET, SESSION_FILE
 from atvs_study.modes import brief_for
 from atvs_study.operators.base import AXES, Operator, OperatorInput
 from atvs_study.operators.population import SimulatedParticipant, draw_population

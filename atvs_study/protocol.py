@@ -25,9 +25,9 @@ from typing import Any
 from typing import Protocol as TypingProtocol
 
 from atvs_study.counterbalance import KINDS as COUNTERBALANCE_KINDS
+from atvs_study.data_layout import ID_PATTERN, ID_RULE, SCHEMA
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
-from atvs_study.layout import ID_PATTERN, ID_RULE, SCHEMA
 from atvs_study.modes import registry as mode_registry
 from atvs_study.operators.base import AXES, BUTTONS
 from atvs_study.operators.joystick import DEVICE_CHOICES, JoystickMapping

@@ -35,7 +35,7 @@ import pyarrow as pa
 import pyarrow.ipc
 import pyarrow.parquet as pq
 
-from atvs_study.layout import SAMPLES_PARQUET, SAMPLES_STREAM, SCHEMA
+from atvs_study.data_layout import SAMPLES_PARQUET, SAMPLES_STREAM, SCHEMA
 from atvs_study.loop import StepRecord
 from atvs_study.operators.base import AXES, BUTTONS
 

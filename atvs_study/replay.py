@@ -50,14 +50,14 @@ import pandas as pd
 import rerun as rr
 import rerun.blueprint as rrb
 
-from atvs_study.errors import UserError
-from atvs_study.layout import (
+from atvs_study.data_layout import (
     EVENTS_FILE,
     PROTOCOL_COPY,
     SAMPLES_PARQUET,
     SESSION_FILE,
     TRIAL_FILE,
 )
+from atvs_study.errors import UserError
 from atvs_study.operators.base import AXES, BUTTONS
 from sims.base import Box, Scene, System
 

@@ -55,10 +55,10 @@ import numpy as np
 
 from atvs_study.clock import AsFastClock, Clock, RealTimeClock
 from atvs_study.command import Command
+from atvs_study.data_layout import EVENTS_FILE, RERUN_FILE, SCHEMA, TRIAL_FILE
 from atvs_study.display import Display, Hud, NullDisplay, mujoco_pair
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
-from atvs_study.layout import EVENTS_FILE, RERUN_FILE, SCHEMA, TRIAL_FILE
 from atvs_study.loop import Arbiter, Loop, LoopConfig, StepRecord
 from atvs_study.monitor import TrialMonitor
 from atvs_study.operators.base import Operator

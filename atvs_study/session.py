@@ -39,8 +39,7 @@ from typing import Any
 import numpy as np
 
 from atvs_study import counterbalance
-from atvs_study.errors import UserError
-from atvs_study.layout import (
+from atvs_study.data_layout import (
     EVENTS_FILE,
     PROTOCOL_COPY,
     SAMPLES_PARQUET,
@@ -54,6 +53,7 @@ from atvs_study.layout import (
     tlx_file_name,
     trial_dir_name,
 )
+from atvs_study.errors import UserError
 from atvs_study.protocol import Protocol
 from atvs_study.recording import (
     EventLog,

@@ -82,8 +82,8 @@ class _Timed:
 def _trial(name: str, mode: str, seed: int):
     """(system, pilot, params, goal) for one pilot condition, the system reset."""
     import sims
+    from atvs_study.bench.closed_loop import condition, load_pilot
     from atvs_study.bench.config import BenchConfig
-    from atvs_study.bench.trial import condition, load_pilot
 
     system = sims.make(name)
     pilot = load_pilot(system, BenchConfig())

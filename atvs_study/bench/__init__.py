@@ -25,15 +25,16 @@ Timings are best of ``repeat`` where a run is cheap; machines are shared, so com
 numbers from one run, not across runs. Nothing here asserts speed: the tests check the
 measurement logic on tiny configurations.
 
-One module per section, plus the shared ones: `config` (what to run, progress lines),
-`measure` (percentiles, drift, reaction step), `engine` (raw engine vs closed loop),
-`trial` (a pilot trial, the loop section), `recording`, `protocols` (reduced protocol
-copies), `dryrun`, `interactive`, `machine`, `budget`, `table` (text and JSON), `run`
-(`run_bench` and the ``atvs bench`` command).
+One module per section, plus the shared ones, each named for what it measures or holds
+(not after the module it measures): `config` (what to run, progress lines), `measure`
+(percentiles, drift, reaction step), `engine` (raw engine vs closed loop), `closed_loop`
+(a pilot trial, the loop section), `recording_cost`, `pilot_copies` (reduced protocol
+copies), `dryrun_throughput`, `interactive`, `host` (the ``machine`` key), `budget`,
+`output` (text and JSON), `run` (`run_bench` and the ``atvs bench`` command).
 """
 
 from atvs_study.bench.config import BenchConfig
+from atvs_study.bench.output import format_table, write_json
 from atvs_study.bench.run import cli_bench, run_bench
-from atvs_study.bench.table import format_table, write_json
 
 __all__ = ["BenchConfig", "cli_bench", "format_table", "run_bench", "write_json"]

@@ -22,9 +22,9 @@ from atvs_study.bench.measure import (
     host_pauses,
     percentiles,
 )
-from atvs_study.bench.protocols import write_protocol
+from atvs_study.bench.pilot_copies import write_protocol
+from atvs_study.data_layout import SAMPLES_PARQUET, TRIAL_FILE
 from atvs_study.display import mujoco_pair
-from atvs_study.layout import SAMPLES_PARQUET, TRIAL_FILE
 from atvs_study.operators.base import AXES, N_AXES, N_BUTTONS, OperatorInput
 from sims.base import Observation
 

@@ -12,13 +12,13 @@ from pathlib import Path
 from typing import Any
 
 from atvs_study.bench.budget import budget
+from atvs_study.bench.closed_loop import bench_loops
 from atvs_study.bench.config import BenchConfig, Progress
-from atvs_study.bench.dryrun import bench_dry_run
+from atvs_study.bench.dryrun_throughput import bench_dry_run
+from atvs_study.bench.host import host_info
 from atvs_study.bench.interactive import bench_interactive
-from atvs_study.bench.machine import machine_info
-from atvs_study.bench.recording import bench_recording
-from atvs_study.bench.table import format_table, write_json
-from atvs_study.bench.trial import bench_loops
+from atvs_study.bench.output import format_table, write_json
+from atvs_study.bench.recording_cost import bench_recording
 
 
 def run_bench(
@@ -32,7 +32,7 @@ def run_bench(
     n_modes = len(cfg.modes or mode_names())
     n_sys = len(cfg.systems)
     bar = Progress(n_sys * (n_modes + 2 + len(cfg.dry_jobs)) + 1, enabled=progress)
-    results: dict[str, Any] = {"machine": machine_info(), "config": _config_dict(cfg)}
+    results: dict[str, Any] = {"machine": host_info(), "config": _config_dict(cfg)}
     with contextlib.ExitStack() as stack:
         if workdir is None:
             workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="atvs-bench-")))

@@ -11,19 +11,19 @@ Public API used by the runner (the only names other packages import from here):
         SharedControl.state -> str                      mode/task state for HUD and log
 
     brief_for(system, mode, params) -> ModeBrief       what a simulated operator is told:
-        the role the registry declares, who works the grapple, and a stick `Layout`
+        the role the registry declares, who works the grapple, and a stick `StickLayout`
         whose ``axes_for`` / ``input_for`` give the stick input that would produce
         given joint or tip velocities
 """
 
-from atvs_study.modes.layout import Layout, OperatorRef
 from atvs_study.modes.registry import mode_names, mode_spec
 from atvs_study.modes.shared import SharedControl, brief_for, make_arbiter
+from atvs_study.modes.stick_layout import OperatorRef, StickLayout
 
 __all__ = [
-    "Layout",
     "OperatorRef",
     "SharedControl",
+    "StickLayout",
     "brief_for",
     "make_arbiter",
     "mode_names",

@@ -14,9 +14,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from atvs_study.modes.base import AUTOMATION, TRACKING, Automation, Blend, Machine, tracker
-from atvs_study.modes.layout import OperatorRef
+from atvs_study.modes.base import AUTOMATION, TRACKING, Automation, Blend, CraneJoints, tracker
 from atvs_study.modes.params import ModeSpec, ParamValue
+from atvs_study.modes.stick_layout import OperatorRef
 from sims.base import Observation
 
 SPEC = ModeSpec(
@@ -27,7 +27,7 @@ SPEC = ModeSpec(
 
 
 class Autonomous:
-    def __init__(self, machine: Machine, params: Mapping[str, ParamValue]) -> None:
+    def __init__(self, machine: CraneJoints, params: Mapping[str, ParamValue]) -> None:
         self.machine = machine
         self.params = params
 

@@ -23,8 +23,8 @@ import numpy as np
 
 from atvs_study.control.tip import TipKinematics
 from atvs_study.control.trajectory import Carrot, SpeedProfile, follow_the_carrot, vnorm
-from atvs_study.modes.layout import OperatorRef, scale_tip
 from atvs_study.modes.params import ParamSpec, ParamValue
+from atvs_study.modes.stick_layout import OperatorRef, scale_tip
 from atvs_study.tasks.base import Leg, Task
 from sims.base import JointRole, Observation, SystemSpec
 
@@ -58,8 +58,8 @@ class Mode(Protocol):
     def arbitrate(self, op: OperatorRef, obs: Observation, auto: Automation) -> Blend: ...
 
 
-class Machine:
-    """The pieces of a system every mode needs: joint groups, limits, tip kinematics."""
+class CraneJoints:
+    """The crane's joints as every mode sees them: groups, limits, tip kinematics."""
 
     def __init__(self, spec: SystemSpec, kin: TipKinematics) -> None:
         self.spec = spec
@@ -87,7 +87,7 @@ class Machine:
         return float(np.max(np.abs(qd) / self.limits, initial=0.0))
 
 
-def authority_share(machine: Machine, op: np.ndarray, auto: np.ndarray) -> float:
+def authority_share(machine: CraneJoints, op: np.ndarray, auto: np.ndarray) -> float:
     """The operator's share of an additive blend: |op| / (|op| + |auto|), speeds normalised
     by the joints' limits; 1 when nobody asks for anything (the operator has the machine)."""
     a = vnorm(op / machine.limits)
@@ -195,7 +195,7 @@ TRACKING: tuple[ParamSpec, ...] = (
 
 
 def tracker(
-    machine: Machine,
+    machine: CraneJoints,
     leg: Leg,
     obs: Observation,
     params: Mapping[str, ParamValue],

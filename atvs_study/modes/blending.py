@@ -42,9 +42,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from atvs_study.control.trajectory import SpeedProfile, segment_index, vnorm
-from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, Machine
-from atvs_study.modes.layout import OperatorRef
+from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, CraneJoints
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
+from atvs_study.modes.stick_layout import OperatorRef
 from sims.base import Observation
 
 SPEC = ModeSpec(
@@ -127,7 +127,7 @@ def yield_to_operator(auto: np.ndarray, op: np.ndarray) -> np.ndarray:
 
 
 class Blending:
-    def __init__(self, machine: Machine, params: Mapping[str, ParamValue]) -> None:
+    def __init__(self, machine: CraneJoints, params: Mapping[str, ParamValue]) -> None:
         self.machine = machine
         self.feedback = bool(params["feedback"])
         self.d0 = float(params["deflection_start"])

@@ -14,7 +14,7 @@ cue, or a simulated hand):
   the grapple are pushed away along the outward normal, growing linearly to full at
   contact.
 
-Directions are turned into stick deflections by the layout's inverse (`Layout.axes_for`),
+Directions are turned into stick deflections by the layout's inverse (`StickLayout.axes_for`),
 so "toward the way point" means the stick motion that would move the tip there, in
 joint and in boom-tip control alike. The sum is capped at ``force_max`` per stick.
 The reported automation reference is the motion the guidance suggests; the authority
@@ -30,9 +30,9 @@ import numpy as np
 
 from atvs_study.control.planner import box_push
 from atvs_study.control.trajectory import segment_index, vnorm
-from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, Machine
-from atvs_study.modes.layout import Layout, OperatorRef
+from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, CraneJoints
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
+from atvs_study.modes.stick_layout import OperatorRef, StickLayout
 from sims.base import Observation, Scene
 
 SPEC = ModeSpec(
@@ -121,7 +121,11 @@ def _cap_sticks(g: np.ndarray, cap: float) -> np.ndarray:
 
 class Guidance:
     def __init__(
-        self, machine: Machine, params: Mapping[str, ParamValue], layout: Layout, scene: Scene
+        self,
+        machine: CraneJoints,
+        params: Mapping[str, ParamValue],
+        layout: StickLayout,
+        scene: Scene,
     ) -> None:
         self.machine = machine
         self.layout = layout

@@ -9,9 +9,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from atvs_study.modes.base import COMMON, Automation, Blend, Machine
-from atvs_study.modes.layout import OperatorRef
+from atvs_study.modes.base import COMMON, Automation, Blend, CraneJoints
 from atvs_study.modes.params import ModeSpec, ParamValue
+from atvs_study.modes.stick_layout import OperatorRef
 from sims.base import Observation
 
 SPEC = ModeSpec(
@@ -22,7 +22,7 @@ SPEC = ModeSpec(
 
 
 class Manual:
-    def __init__(self, machine: Machine, params: Mapping[str, ParamValue]) -> None:
+    def __init__(self, machine: CraneJoints, params: Mapping[str, ParamValue]) -> None:
         self.machine = machine
 
     def arbitrate(self, op: OperatorRef, obs: Observation, auto: Automation) -> Blend:

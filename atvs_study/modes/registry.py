@@ -22,13 +22,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from atvs_study.modes import autonomous, blending, guidance, manual, replanning, trajectory
-from atvs_study.modes.base import Machine, Mode
-from atvs_study.modes.layout import Layout
+from atvs_study.modes.base import CraneJoints, Mode
 from atvs_study.modes.params import ModeSpec, ParamValue
+from atvs_study.modes.stick_layout import StickLayout
 from atvs_study.operators.brief import OperatorRole
 from sims.base import Scene
 
-Factory = Callable[[Machine, Mapping[str, ParamValue], Layout, Scene], Mode]
+Factory = Callable[[CraneJoints, Mapping[str, ParamValue], StickLayout, Scene], Mode]
 
 
 @dataclass(frozen=True, kw_only=True)

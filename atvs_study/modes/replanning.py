@@ -34,12 +34,12 @@ from atvs_study.modes.base import (
     TRACKING,
     Automation,
     Blend,
-    Machine,
+    CraneJoints,
     authority_share,
     tracker,
 )
-from atvs_study.modes.layout import OperatorRef
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
+from atvs_study.modes.stick_layout import OperatorRef
 from sims.base import Observation
 
 SPEC = ModeSpec(
@@ -85,7 +85,7 @@ SPEC = ModeSpec(
 
 
 class Replanning:
-    def __init__(self, machine: Machine, params: Mapping[str, ParamValue]) -> None:
+    def __init__(self, machine: CraneJoints, params: Mapping[str, ParamValue]) -> None:
         self.machine = machine
         self.params = params
         self.horizon = float(params["horizon"])

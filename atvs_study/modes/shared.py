@@ -27,10 +27,10 @@ from atvs_study.command import Command, Event
 from atvs_study.control.tip import TipKinematics, make_kinematics
 from atvs_study.control.trajectory import clamp
 from atvs_study.goal import TaskGoal
-from atvs_study.modes.base import Automation, Machine, Mode
-from atvs_study.modes.layout import Layout
+from atvs_study.modes.base import Automation, CraneJoints, Mode
 from atvs_study.modes.params import ParamValue
 from atvs_study.modes.registry import entry, resolve
+from atvs_study.modes.stick_layout import StickLayout
 from atvs_study.operators.base import BUTTONS, OperatorInput
 from atvs_study.operators.brief import ModeBrief
 from atvs_study.tasks.cycle import TaskConfig, WorkCycle
@@ -50,8 +50,8 @@ class SharedControl:
         *,
         mode_name: str,
         mode: Mode,
-        machine: Machine,
-        layout: Layout,
+        machine: CraneJoints,
+        layout: StickLayout,
         task: WorkCycle,
         params: Mapping[str, ParamValue],
         drives: bool,
@@ -141,10 +141,10 @@ class SharedControl:
 
 def stick_layout(
     system: System, resolved: Mapping[str, ParamValue], kin: TipKinematics | None = None
-) -> Layout:
+) -> StickLayout:
     """The stick layout a mode's ``resolved`` parameters give on ``system`` (``kin``: the
     tip kinematics when the caller has them already)."""
-    return Layout(
+    return StickLayout(
         system.spec,
         make_kinematics(system) if kin is None else kin,
         control=str(resolved.get("control", "joint")),
@@ -183,7 +183,7 @@ def make_arbiter(
     e = entry(mode)
     resolved = resolve(mode, params)
     kin = make_kinematics(system)
-    machine = Machine(system.spec, kin)
+    machine = CraneJoints(system.spec, kin)
     layout = stick_layout(system, resolved, kin)
     scene = system.scene()
     defaults = TaskConfig()

@@ -5,7 +5,7 @@ buttons into these channels, so modes and recordings never see device numbering.
 Axis signs: x right = +, y forward/up = +, twist clockwise = +.
 
 How the channels drive the machine is the mode's stick layout
-(`atvs_study.modes.layout`): in boom-tip control ``right_x``/``right_y`` move the tip
+(`atvs_study.modes.stick_layout`): in boom-tip control ``right_x``/``right_y`` move the tip
 along world x / z and ``left_y`` along world y (forwarder), ``left_x`` turns the
 rotator, ``grip_close``/``grip_open`` work the claws; in joint control each axis drives
 one joint as on the real machine's two joysticks.

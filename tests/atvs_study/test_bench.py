@@ -10,9 +10,9 @@ import pytest
 from atvs_study.bench.budget import budget
 from atvs_study.bench.config import PILOTS, PROTOCOLS_DIR, BenchConfig
 from atvs_study.bench.measure import drift_per_minute, end_lag, first_reaction, percentiles
-from atvs_study.bench.protocols import toml_dumps, write_protocol
+from atvs_study.bench.output import format_table, write_json
+from atvs_study.bench.pilot_copies import toml_dumps, write_protocol
 from atvs_study.bench.run import run_bench
-from atvs_study.bench.table import format_table, write_json
 from atvs_study.protocol import load_protocol
 
 # --- helpers on synthetic data ---------------------------------------------------------------

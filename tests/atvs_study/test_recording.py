@@ -7,7 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from atvs_study.command import Command
-from atvs_study.layout import SAMPLES_PARQUET, SAMPLES_STREAM
+from atvs_study.data_layout import SAMPLES_PARQUET, SAMPLES_STREAM
 from atvs_study.loop import StepRecord
 from atvs_study.operators.base import AXES, BUTTONS, OperatorInput
 from atvs_study.recording import (

@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from atvs_study.cli import main
+from atvs_study.data_layout import EVENTS_FILE, SAMPLES_PARQUET, SESSION_FILE, TRIAL_FILE
 from atvs_study.errors import UserError
-from atvs_study.layout import EVENTS_FILE, SAMPLES_PARQUET, SESSION_FILE, TRIAL_FILE
 from atvs_study.operators.base import AXES, BUTTONS
 from atvs_study.replay import build_recording, trial_dirs
 from sims.base import Box, Scene

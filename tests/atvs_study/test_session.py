@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from atvs_study.counterbalance import williams
+from atvs_study.data_layout import SAMPLES_PARQUET, SAMPLES_STREAM, session_dir
 from atvs_study.errors import UserError
-from atvs_study.layout import SAMPLES_PARQUET, SAMPLES_STREAM, session_dir
 from atvs_study.protocol import load_protocol
 from atvs_study.recording import EventLog, Recorder, write_json_atomic
 from atvs_study.session import SessionStore, plan_session, session_seed

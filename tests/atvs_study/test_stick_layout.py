@@ -5,15 +5,15 @@ import pytest
 from numpy.testing import assert_allclose
 
 from atvs_study.control.tip import make_kinematics
-from atvs_study.modes.layout import Layout, parse_joint_axes
+from atvs_study.modes.stick_layout import StickLayout, parse_joint_axes
 from atvs_study.operators.base import AXES, OperatorInput
 from sims.base import Gantry, JointRole
 from tests.atvs_study.modes_support import SYSTEMS, axes, buttons, make_system
 
 
-def layout_for(name: str, control: str, **kw) -> tuple[Layout, object]:
+def layout_for(name: str, control: str, **kw) -> tuple[StickLayout, object]:
     system = make_system(name)
-    return Layout(system.spec, make_kinematics(system), control=control, **kw), system
+    return StickLayout(system.spec, make_kinematics(system), control=control, **kw), system
 
 
 @pytest.mark.parametrize("name", SYSTEMS)
@@ -101,7 +101,9 @@ def test_joint_axes_override_and_errors():
     system = make_system("forwarder830-v1")
     parsed = parse_joint_axes("boom=-left_twist, rotator=left_y", system.spec)
     assert parsed == {1: (AXES.index("left_twist"), -1.0), 4: (AXES.index("left_y"), 1.0)}
-    lay = Layout(system.spec, make_kinematics(system), joint_axes="boom=-left_twist", deadband=0.0)
+    lay = StickLayout(
+        system.spec, make_kinematics(system), joint_axes="boom=-left_twist", deadband=0.0
+    )
     obs = system.read()
     ref = lay.refs(OperatorInput(axes(left_twist=0.5), buttons()), obs)
     assert ref.qd[1] == pytest.approx(-0.5 * system.spec.joints[1].speed_limit, rel=0.01)

@@ -24,7 +24,7 @@ deflection is rescaled so that the response starts at zero (no jump at the dead-
 Joint references are ``deflection × JointSpec.speed_limit``; tip references that would
 ask a joint for more than its limit are scaled down as a whole, keeping the direction.
 
-`Layout.input_for` is the inverse: the stick input that would produce given joint or tip
+`StickLayout.input_for` is the inverse: the stick input that would produce given joint or tip
 velocities. Simulated operators use it to turn an intention into stick positions; the
 guidance mode uses it to express a desired motion as a force on the sticks.
 """
@@ -45,7 +45,7 @@ TIP_ROTATOR_AXIS = "left_x"
 
 _CLOSE = BUTTONS.index("grip_close")
 _OPEN = BUTTONS.index("grip_open")
-# `Layout.guidance`: the axes of (left x, left y), (right x, right y)
+# `StickLayout.guidance`: the axes of (left x, left y), (right x, right y)
 _GUIDE_AXES = np.array([AXES.index(a) for a in ("left_x", "left_y", "right_x", "right_y")])
 
 
@@ -85,7 +85,7 @@ def parse_joint_axes(text: str, spec: SystemSpec) -> dict[int, tuple[int, float]
     return out
 
 
-class Layout:
+class StickLayout:
     """One stick layout for one system (see the module docstring)."""
 
     def __init__(

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from atvs_study.bench.config import PILOT_PARTICIPANTS, PILOTS, BenchConfig, Progress
-from atvs_study.bench.protocols import write_protocol
-from atvs_study.layout import TRIAL_FILE
+from atvs_study.bench.pilot_copies import write_protocol
+from atvs_study.data_layout import TRIAL_FILE
 
 
 def _trial_durations(folder: Path) -> list[float]:

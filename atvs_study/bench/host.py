@@ -1,5 +1,5 @@
-"""The machine section: CPU, Python and library versions, date and load average, so
-numbers are read against the machine they came from."""
+"""The host section (``machine`` in the JSON): CPU, Python and library versions, date and
+load average, so numbers are read against the host they came from."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 
-def machine_info() -> dict[str, Any]:
+def host_info() -> dict[str, Any]:
     from importlib.metadata import PackageNotFoundError, version
 
     def ver(pkg: str) -> str | None:

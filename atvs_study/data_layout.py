@@ -1,8 +1,11 @@
 """Names and paths of the recorded data layout (docs/data-layout.md, schema version 1).
 
 Everything a session writes lives under ``OUT/<study>/<participant>/<session>/``. The
-writer builds every path through this module so the names exist once; ``analysis/``
-keeps its own copy (it reads files, never imports the runner) and checks ``SCHEMA``.
+writer builds every path through this module and the reader (`analysis.layout`) takes
+its names from here, so they exist once. That is why this module imports nothing but
+the standard library and `atvs_study.errors` (itself standard library only): analysis
+may import it and stay independent of the runner and the simulators (a boundary test
+holds both to that).
 
 Ids that become folder names (study, participant, session) must match ``ID_PATTERN``:
 a letter, then up to 31 letters, digits, ``_`` or ``-``. That keeps them portable and
@@ -29,6 +32,18 @@ RERUN_FILE = "trial.rrd"
 
 ID_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")
 ID_RULE = "a letter followed by up to 31 letters, digits, '_' or '-' (e.g. P07)"
+
+
+TLX_GLOB = "tlx-*.json"  # the questionnaire files of a session (`tlx_file_name`)
+
+# Keys of one trial: participant ids are unique within a study, sessions within a
+# participant, trial indices within a session.
+TRIAL_KEY = ("study", "participant", "session", "index")
+
+
+def trial_id(study: str, participant: str, session: str, index: int) -> str:
+    """A stable string naming one trial, e.g. ``pilot-loader/P07/s1/3``."""
+    return f"{study}/{participant}/{session}/{int(index)}"
 
 
 def trial_dir_name(index: int) -> str:

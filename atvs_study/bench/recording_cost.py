@@ -8,9 +8,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from atvs_study.bench.closed_loop import load_pilot, study_trial
 from atvs_study.bench.config import BenchConfig, Progress
-from atvs_study.bench.trial import load_pilot, study_trial
-from atvs_study.layout import SAMPLES_PARQUET, TRIAL_FILE
+from atvs_study.data_layout import SAMPLES_PARQUET, TRIAL_FILE
 from atvs_study.loop import Loop
 from sims.base import System
 
