@@ -126,6 +126,7 @@ def _finite_positive(x):
     return isinstance(x, int | float) and math.isfinite(x) and x > 0
 
 
+@pytest.mark.slow  # the whole bench, every section (about 40 s)
 @pytest.mark.filterwarnings("ignore::UserWarning:glfw")  # no OpenGL here: the 2D fallback
 def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
     cfg = BenchConfig(
@@ -188,7 +189,33 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
         assert inter["guidance_acts"] == 40
     assert _finite_positive(r["dry_run"]["speedup"])
     assert _finite_positive(r["dry_run"]["pilot"]["estimate_s"])
-    assert len(r["budget"]) == 9 and all(g["met"] in (True, False) for g in r["budget"])
+    # every goal is judged from the numbers measured above, by its own rule
+    goals = {g["goal"].split(" (")[0]: g for g in r["budget"]}
+    assert set(goals) == {
+        "forwarder closed loop ≥ 50× real time",
+        "forwarder closed loop ≤ 1.5× raw engine",
+        "loader2d closed loop ≥ 200× real time",
+        "loader2d closed loop ≤ 2× raw engine",
+        "pilot dry run",
+        "dry run speed-up with 2 jobs ≥ 1.8×",
+        "interactive p99 frame time ≤ 16.7 ms",
+        "interactive drift < 1 ms per minute",
+        "guidance force updated every control period",
+    }
+    fwd = r["loop"]["forwarder830-v1"]["modes"]
+    realtime = goals["forwarder closed loop ≥ 50× real time"]
+    assert realtime["measured"] == min(m["loop_realtime_factor"] for m in fwd.values())
+    assert realtime["met"] is (realtime["measured"] >= 50.0)
+    over_raw = goals["forwarder closed loop ≤ 1.5× raw engine"]
+    assert over_raw["measured"] == max(m["loop_over_raw"] for m in fwd.values())
+    assert over_raw["met"] is (over_raw["measured"] <= 1.5)
+    drift = goals["interactive drift < 1 ms per minute"]
+    assert drift["measured"] == max(abs(r["interactive"][n]["drift_ms_per_min"]) for n in systems)
+    assert drift["met"] is (drift["measured"] < 1.0)
+    speedup = goals["dry run speed-up with 2 jobs ≥ 1.8×"]
+    assert speedup["measured"] == r["dry_run"]["speedup"]
+    assert speedup["met"] is (speedup["measured"] >= 1.8)
+    assert goals["guidance force updated every control period"]["met"] is True
     table = format_table(r)
     assert "Budget" in table and "guidance" in table
     write_json(r, tmp_path / "bench.json")

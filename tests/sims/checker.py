@@ -10,7 +10,22 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sims.base import JointKind, JointRole, Observation, Scene, System
+from sims.base import (
+    Gantry,
+    GrappleAxes,
+    JointKind,
+    JointRole,
+    JointSticks,
+    MujocoEngine,
+    Observation,
+    PymunkEngine,
+    Scene,
+    SlewingCrane,
+    System,
+)
+
+# TIP joints each kinematic structure moves
+TIP_JOINTS = {Gantry: 2, SlewingCrane: 4}
 
 
 def _obs_arrays(obs: Observation) -> list[np.ndarray]:
@@ -39,6 +54,32 @@ def check_spec(system: System) -> None:
         assert j.gains.ki > 0, f"{j.name}: the differential PID needs integral action"
     assert spec.indices(JointRole.TIP).size > 0, "a system has TIP joints"
     assert isinstance(system.scene(), Scene)
+    check_description(system)
+
+
+def check_description(system: System) -> None:
+    """What the machine is, complete: structure, joint sticks, grapple axes, and the
+    declared capabilities (scenario, base pose, engine) answer with the declared types."""
+    spec = system.spec
+    n_tip = spec.indices(JointRole.TIP).size
+    assert type(spec.structure) in TIP_JOINTS, f"unknown structure {spec.structure!r}"
+    assert n_tip == TIP_JOINTS[type(spec.structure)], "the structure moves the TIP joints"
+    if isinstance(spec.structure, SlewingCrane):
+        links = [spec.structure.L1, spec.structure.L2, spec.structure.L3]
+        assert all(np.isfinite(x) and x > 0 for x in links), "link lengths are positive"
+    sticks = spec.joint_sticks
+    assert isinstance(sticks, JointSticks)
+    assert len(sticks.tip) == n_tip, "one stick axis per TIP joint"
+    axes = [*sticks.tip, sticks.rotator]
+    assert len(set(axes)) == len(axes), "each stick axis drives one joint"
+    assert isinstance(spec.grapple, GrappleAxes)
+    for axis in (spec.grapple.rotator_axis, spec.grapple.grip_axis, spec.grapple.log_axis):
+        np.testing.assert_allclose(np.linalg.norm(axis), 1.0, atol=1e-12)
+    pos, rot = system.base_pose()
+    assert np.shape(pos) == (3,) and np.shape(rot) == (3, 3)
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-9)
+    assert isinstance(system.engine(), MujocoEngine | PymunkEngine | None)
+    assert system.scenario is not None, "a system starts from its default scenario"
 
 
 def check_observation(system: System, obs: Observation) -> None:

@@ -69,6 +69,7 @@ def test_model_names_and_size() -> None:
     assert 8.0 <= g.gross_reach <= 10.0
 
 
+@pytest.mark.slow  # 60 s of random control
 def test_random_control_60_s_no_warnings_nans_or_blowup() -> None:
     s = Forwarder830()
     s.reset(seed=4)
@@ -86,6 +87,7 @@ def test_random_control_60_s_no_warnings_nans_or_blowup() -> None:
     assert s.time == pytest.approx(60.0)
 
 
+@pytest.mark.slow  # the checker's 60 s random-control run
 def test_system_checker() -> None:
     check_system(make)
 

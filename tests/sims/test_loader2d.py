@@ -21,6 +21,7 @@ PERIOD = 0.01
 SUBSTEPS = 10
 
 
+@pytest.mark.slow  # the checker's 60 s random-control run
 def test_checker_passes():
     check_system(lambda: sims.make("loader2d-v1"))
 
