@@ -190,6 +190,7 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
     assert _finite_positive(r["dry_run"]["speedup"])
     assert _finite_positive(r["dry_run"]["pilot"]["estimate_s"])
     # every goal is judged from the numbers measured above, by its own rule
+    jobs = r["dry_run"]["pilot"]["jobs"]
     goals = {g["goal"].split(" (")[0]: g for g in r["budget"]}
     assert set(goals) == {
         "forwarder closed loop ≥ 50× real time",
@@ -197,7 +198,7 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
         "loader2d closed loop ≥ 200× real time",
         "loader2d closed loop ≤ 2× raw engine",
         "pilot dry run",
-        "dry run speed-up with 2 jobs ≥ 1.8×",
+        f"dry run speed-up with {jobs} jobs ≥ 1.8×",
         "interactive p99 frame time ≤ 16.7 ms",
         "interactive drift < 1 ms per minute",
         "guidance force updated every control period",
@@ -212,7 +213,7 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
     drift = goals["interactive drift < 1 ms per minute"]
     assert drift["measured"] == max(abs(r["interactive"][n]["drift_ms_per_min"]) for n in systems)
     assert drift["met"] is (drift["measured"] < 1.0)
-    speedup = goals["dry run speed-up with 2 jobs ≥ 1.8×"]
+    speedup = goals[f"dry run speed-up with {jobs} jobs ≥ 1.8×"]
     assert speedup["measured"] == r["dry_run"]["speedup"]
     assert speedup["met"] is (speedup["measured"] >= 1.8)
     assert goals["guidance force updated every control period"]["met"] is True
