@@ -199,6 +199,10 @@ def dry_run(
 ) -> DryRunSummary:
     """Run ``participants`` simulated sessions of a protocol in ``jobs`` processes.
 
+    Eight parameters and about 75 lines on purpose: this is the ``atvs dry-run`` command
+    as a function (its options, keyword-only, one to one), and its body is the one place
+    that owns the worker pool, the progress bar and the summary.
+
     ``rerun``: also write every trial's ``trial.rrd`` (off by default: the export adds
     to every trial's cost and a dry run is about the numbers; ``atvs replay SESSION
     --save DIR`` builds recordings afterwards for the trials one wants to look at).

@@ -160,6 +160,8 @@ class Recorder:
     passed since the last one, whichever comes first.
     """
 
+    # Seven parameters on purpose: the trial folder and its shape (joints, logs), keyword-
+    # only, then the flush policy and the clock, which tests replace.
     def __init__(
         self,
         trial_dir: Path,

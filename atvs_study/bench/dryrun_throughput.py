@@ -22,7 +22,11 @@ def _trial_durations(folder: Path) -> list[float]:
 
 
 def bench_dry_run(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, Any]:
-    """Dry runs of a small copy of each pilot with 1 and 2 jobs; the pilot's estimate."""
+    """Dry runs of a small copy of each pilot with 1 and 2 jobs; the pilot's estimate.
+
+    Long (about 75 lines) on purpose: one measurement recipe read top to bottom, the
+    set-up, the timed runs and the numbers, sharing their locals; split, the parts would
+    pass most of them back and forth."""
     from atvs_study.dryrun import dry_run
     from atvs_study.protocol import load_protocol
 

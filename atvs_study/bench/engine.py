@@ -186,6 +186,9 @@ def engine_vs_loop(
 ) -> EngineVsLoop:
     """Raw engine stepping and the closed loop on the same trial, best of ``repeat``.
 
+    Seven parameters on purpose: the system and its parts' builder, then keyword-only
+    what a benchmark script varies (duration, repetitions, rates, scenario, seed).
+
     One untimed run with the engine tapped records the state at every control period;
     the raw engine is then timed from those states, and the closed loop from a fresh
     reset with fresh parts from ``build`` each repetition (the runs are deterministic).

@@ -23,19 +23,33 @@ def _f(x: Any, spec: str = ".1f") -> str:
 
 
 def format_table(r: Mapping[str, Any]) -> str:
-    """The human-readable summary of a `run_bench` result."""
-    m = r["machine"]
+    """The human-readable summary of a `run_bench` result, one block per section."""
+    out = _host_lines(r["machine"])
+    out += _loop_lines(r["loop"])
+    out += _recording_lines(r["recording"])
+    out += _dry_run_lines(r["dry_run"])
+    out += _interactive_lines(r["interactive"])
+    out += _budget_lines(r["budget"])
+    return "\n".join(out)
+
+
+def _host_lines(m: Mapping[str, Any]) -> list[str]:
     v = m["versions"]
-    out = [
+    return [
         f"atvs bench — {m['date']} · {m['cpu']} · {m['cpu_count']} CPUs · Python {m['python']} · "
         f"numpy {v['numpy']} · mujoco {v['mujoco']} · pymunk {v['pymunk']} · "
         f"load {_f(m['load_average'][0], '.2f') if m['load_average'] else '—'}",
+    ]
+
+
+def _loop_lines(loops: Mapping[str, Any]) -> list[str]:
+    out = [
         "",
         "Raw engine vs closed loop (ms of wall time per simulated second; × = real-time factor)",
         f"{'system':<16} {'mode':<11} {'raw':>8} {'loop':>8} {'loop ×':>8} {'loop/raw':>9}"
         "   phases (ms per sim s)",
     ]
-    for name, sys_r in r["loop"].items():
+    for name, sys_r in loops.items():
         rows = [*sys_r["modes"].items(), ("all modes", sys_r["all_modes"])]
         for mode, x in rows:
             ph = x["phases_ms_per_sim_s"]
@@ -47,21 +61,28 @@ def format_table(r: Mapping[str, Any]) -> str:
             )
         frac = sys_r["all_modes"]["phases_fraction"]
         out.append(f"{'':<16} phase split: " + ", ".join(f"{k} {frac[k]:.0%}" for k in PHASES))
-    out += [
+    return out
+
+
+def _recording_lines(recording: Mapping[str, Any]) -> list[str]:
+    out = [
         "",
         "Recording (same trial, recorder on vs off) and rerun export",
         f"{'system':<16} {'trial s':>7} {'off ms/s':>9} {'on ms/s':>8} {'parquet s':>9} "
         f"{'overhead':>9} {'rerun s':>8} {'per 60 s':>9}",
     ]
-    for name, x in r["recording"].items():
+    for name, x in recording.items():
         out.append(
             f"{name:<16} {_f(x['seconds'], 'g'):>7} {_f(x['loop_off_ms_per_sim_s']):>9} "
             f"{_f(x['loop_on_ms_per_sim_s']):>8} {_f(x['parquet_close_s'], '.3f'):>9} "
             f"{_f(100 * x['overhead_fraction'], '.1f') + ' %':>9} "
             f"{_f(x['rerun_export_s'], '.3f'):>8} {_f(x['rerun_export_s_per_60s'], '.3f'):>9}"
         )
-    d = r["dry_run"]
-    out += [
+    return out
+
+
+def _dry_run_lines(d: Mapping[str, Any]) -> list[str]:
+    out = [
         "",
         f"Dry run ({d['participants']} simulated participants × pilot conditions × "
         f"{d['measured_trials']} trial, time limit {d['time_limit']:g} s)",
@@ -81,14 +102,18 @@ def format_table(r: Mapping[str, Any]) -> str:
         f"{p['estimate_s'] / 60:.1f} min with {p['jobs']} jobs; overall speed-up "
         f"{d['speedup']:.2f}×"
     )
-    out += [
+    return out
+
+
+def _interactive_lines(interactive: Mapping[str, Any]) -> list[str]:
+    out = [
         "",
         "Interactive loop (runner + PygameDisplay, SDL dummy video, real-time clock)",
         f"{'system':<16} {'s':>4} {'frames':>6} {'p50 ms':>7} {'p95 ms':>7} {'p99 ms':>7} "
         f"{'drift ms/min':>12} {'late':>5} {'host pauses':>12} {'latency':>8} "
         f"{'guidance':>9}  view",
     ]
-    for name, x in r["interactive"].items():
+    for name, x in interactive.items():
         fm = x["frame_ms"]
         out.append(
             f"{name:<16} {_f(x['seconds'], '.0f'):>4} {x['frames']:>6} {_f(fm['p50'], '.2f'):>7} "
@@ -97,8 +122,12 @@ def format_table(r: Mapping[str, Any]) -> str:
             f"{_f(x['latency_periods'], 'd'):>8} "
             f"{'every' if x['guidance_updated_every_period'] else 'STALE':>9}  {x['view'][:40]}"
         )
-    out += ["", "Budget"]
-    for g in r["budget"]:
+    return out
+
+
+def _budget_lines(goals: list[Mapping[str, Any]]) -> list[str]:
+    out = ["", "Budget"]
+    for g in goals:
         met = {True: "met   ", False: "MISSED", None: "n/a   "}[g["met"]]
         value = (
             ("yes" if g["measured"] else "no")
@@ -107,7 +136,7 @@ def format_table(r: Mapping[str, Any]) -> str:
         )
         note = f" ({g['note']})" if g["note"] else ""
         out.append(f"  {met}  {g['goal']}: {value}{note}")
-    return "\n".join(out)
+    return out
 
 
 def _pauses(x: Mapping[str, Any]) -> str:

@@ -56,7 +56,10 @@ def write_protocol(
     modes: Sequence[str] | None = None,
     study_id: str | None = None,
 ) -> Path:
-    """A copy of protocol ``source`` with fewer/shorter trials (and only ``modes``)."""
+    """A copy of protocol ``source`` with fewer/shorter trials (and only ``modes``).
+
+    Seven parameters on purpose: source and destination, then keyword-only each field
+    of the protocol a section shortens; a config object would be built once per call."""
     data = tomllib.loads(Path(source).read_text(encoding="utf-8"))
     data["task"]["time_limit"] = float(time_limit)
     data["design"]["practice_trials"] = practice_trials

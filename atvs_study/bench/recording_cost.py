@@ -18,7 +18,10 @@ from sims.base import System
 def bench_recording(
     system: System, cfg: BenchConfig, tmp: Path, progress: Progress
 ) -> dict[str, Any]:
-    """The same trial with and without the recorder, then its rerun export."""
+    """The same trial with and without the recorder, then its rerun export.
+
+    Long (about 70 lines) on purpose: one measurement recipe read top to bottom (the
+    two timed loops, the parquet conversion, the export), sharing their locals."""
     from atvs_study.recording import write_json_atomic
     from atvs_study.replay import build_recording
 

@@ -141,6 +141,10 @@ def ik_velocity(
 ) -> np.ndarray:
     """Joint velocities [θ̇1, θ̇2, θ̇3, ḋ] moving the tip at ``tip_velocity`` (crane_base frame).
 
+    Seven parameters on purpose: the inputs of the thesis's algorithms (pose, tip
+    velocity, dimensions, weights, limits, ε) as plain values, so the tests can check
+    the solver against references without building a crane; ``rows`` is a cache.
+
     Algorithms 1–2 of §5.2.2 with ``limits = (lower, upper)``: δᵢ = ε·(θᵢmax − θᵢmin).
     The thesis re-solves once; here the re-solve repeats while it drives a further
     joint into its limit (at most four passes, each only adds protected joints), so no
@@ -194,6 +198,10 @@ class CraneKinematics:
     minimises Σ(θ̇ᵢ/θ̇ᵢ_max)² — the unit mismatch eq. 4.35 is there to fix. If the IK asks
     for more than a joint's nominal speed, all four are scaled down together so the
     tip keeps its direction.
+
+    The constructor's eight parameters are plain arrays on purpose: the system's
+    description is turned into them in one place (`atvs_study.control.tip`), and a test
+    can build the kinematics without a system.
     """
 
     def __init__(

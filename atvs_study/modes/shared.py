@@ -43,7 +43,12 @@ HANDBACK_BELOW = 0.4
 
 
 class SharedControl:
-    """Implements the loop's ``Arbiter``: ``command(inp, obs, t) -> Command``."""
+    """Implements the loop's ``Arbiter``: ``command(inp, obs, t) -> Command``.
+
+    Its constructor takes nine keyword-only parameters on purpose: the collaborators and
+    registry flags `make_arbiter` assembles, passed by name, so the one builder of a
+    SharedControl shows its whole composition in one call.
+    """
 
     def __init__(
         self,

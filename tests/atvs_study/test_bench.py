@@ -129,6 +129,7 @@ def _finite_positive(x):
 @pytest.mark.slow  # the whole bench, every section (about 40 s)
 @pytest.mark.filterwarnings("ignore::UserWarning:glfw")  # no OpenGL here: the 2D fallback
 def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
+    # long on purpose: the one (costly) run, checked section by section
     cfg = BenchConfig(
         modes=("manual", "guidance"),
         loop_seconds=0.2,

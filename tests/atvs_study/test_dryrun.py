@@ -264,6 +264,7 @@ def test_another_seed_gives_other_data(reference, tmp_path):
 
 
 def test_killed_dry_run_refuses_without_resume_and_resumes_to_the_same_data(reference, tmp_path):
+    # long on purpose: one kill-and-resume story, told in order
     protocol, study = reference
     out = tmp_path / "killed"
     args = (str(protocol), "--participants", str(PARTICIPANTS), "--jobs", "2", "--seed", "3")
