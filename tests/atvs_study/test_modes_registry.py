@@ -8,6 +8,8 @@ import pytest
 
 from atvs_study.modes import make_arbiter, mode_names, mode_spec
 from atvs_study.modes.listing import main, render
+from atvs_study.modes.registry import entry
+from atvs_study.operators.brief import OperatorRole
 from tests.atvs_study.modes_support import GOALS, Scripted, arbiter_for, make_system, run
 
 
@@ -50,3 +52,18 @@ def test_same_inputs_give_identical_references(mode):
         recs = run(system, arb, Scripted(), 1.0)
         runs.append(np.array([r.cmd.qd_ref for r in recs]))
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_each_mode_declares_the_operators_part_and_the_brief_follows_the_entry():
+    # the operator's part is the entry's field, never decided by the mode's name
+    roles = {name: entry(name).operator_role for name in mode_names()}
+    assert all(isinstance(r, OperatorRole) for r in roles.values())
+    assert {n for n, r in roles.items() if r is OperatorRole.DRIVE} == {"manual", "guidance"}
+    from atvs_study.modes import brief_for
+
+    system = make_system("loader2d-v1")
+    for name in mode_names():
+        brief = brief_for(system, name)
+        assert brief.role is entry(name).operator_role
+        assert brief.works_grapple is not entry(name).automate_grip
+        assert brief.chains_legs is bool(mode_spec(name).resolve({}).get("chain", True))
