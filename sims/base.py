@@ -111,8 +111,9 @@ TipStructure = Gantry | SlewingCrane
 class JointSticks:
     """Which stick axis drives which crane joint in joint control, as the machine's own
     levers do: ``tip`` one axis per TIP joint in spec order, ``rotator`` the axis of the
-    ROTATOR joint. Axis names are the operator input's (``left_x`` … ``right_twist``,
-    see `atvs_study.operators.base.AXES`); a protocol may override them per joint."""
+    ROTATOR joint. Axis names are the logical stick axes ``left_x``, ``left_y``,
+    ``left_twist``, ``right_x``, ``right_y``, ``right_twist`` (the checker holds every
+    system to them); a study may still rebind single joints."""
 
     tip: tuple[str, ...]
     rotator: str
