@@ -16,6 +16,8 @@ _REGISTRY: dict[str, str] = {
     "loader2d-v1": "sims.loader2d:Loader2D",
     "forwarder830-v1": "sims.forwarder:Forwarder830",
 }
+# The systems this package ships (`register` may add others, e.g. test stand-ins).
+SHIPPED: tuple[str, ...] = tuple(sorted(_REGISTRY))
 
 
 def names() -> tuple[str, ...]:

@@ -1,5 +1,8 @@
-"""Every registered system describes itself completely, and the study side can build
-everything it needs from that description alone (no system is asked which one it is)."""
+"""Every system sims ships describes itself completely, and the study side can build
+everything it needs from that description alone (no system is asked which one it is).
+
+Over `sims.SHIPPED`, not `sims.names()`: the tests register numpy stand-ins of their
+own (`tests/atvs_study/runner_fakes.py`) whose descriptions are placeholders."""
 
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ from sims.base import JointRole
 from tests.sims.checker import check_description
 
 
-@pytest.fixture(scope="module", params=sims.names())
+@pytest.fixture(scope="module", params=sims.SHIPPED)
 def system(request):
     return sims.make(request.param)
 
