@@ -22,7 +22,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # The main job: a dry run of both pilot studies with simulated participants (one full
-# Williams square of the six modes each), then the analysis report. Re-running it
+# Williams square of the six modes each), then the analysis report with the primary
+# tests' error rates checked on 100 simulated studies of the design. Re-running it
 # continues unfinished sessions and never overwrites recorded ones.
 DEMO_OUT    := out/demo
 DEMO_REPORT := out/demo-report
@@ -32,7 +33,7 @@ demo: $(STAMP)
 	  --seed 1 --out $(DEMO_OUT) --resume
 	$(BIN)/atvs dry-run protocols/pilot-forwarder.toml --participants $(DEMO_N) --jobs 2 \
 	  --seed 1 --out $(DEMO_OUT) --resume
-	$(BIN)/atvs analyze $(DEMO_OUT) --report $(DEMO_REPORT)
+	$(BIN)/atvs analyze $(DEMO_OUT) --report $(DEMO_REPORT) --check-error-rates 100
 
 test: $(STAMP) sysdeps lint
 	$(BIN)/pytest

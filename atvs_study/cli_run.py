@@ -19,6 +19,7 @@ import sys
 from collections.abc import Callable
 
 from atvs_study.clock import RealTimeClock
+from atvs_study.display import mujoco_pair
 from atvs_study.errors import UserError
 from atvs_study.protocol import Protocol, load_protocol
 from atvs_study.run_context import SessionCollaborators, make_system
@@ -79,7 +80,7 @@ def _run_with_devices(protocol: Protocol, args: argparse.Namespace) -> SessionRe
             "install the window (atvs_study.ui.window, pygame) or use `atvs dry-run`",
         ) from None
     system = make_system(protocol.system)
-    pair = (system.model, system.data) if hasattr(system, "model") else None  # MuJoCo
+    pair = mujoco_pair(system)  # the 3D view of a MuJoCo system
     display = PygameDisplay(mujoco=pair)
     import pygame
 

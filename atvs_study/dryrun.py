@@ -35,9 +35,10 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import pandas as pd
 
+from atvs_study.data_layout import SAMPLES_PARQUET, SESSION_FILE
 from atvs_study.errors import UserError
 from atvs_study.goal import TaskGoal
-from atvs_study.layout import SAMPLES_PARQUET, SESSION_FILE
+from atvs_study.modes import brief_for
 from atvs_study.operators.base import AXES, Operator, OperatorInput
 from atvs_study.operators.population import SimulatedParticipant, draw_population
 from atvs_study.protocol import Protocol, load_protocol
@@ -78,11 +79,11 @@ def operator_factory(
     """The runner's operator factory for one simulated participant's trials."""
 
     def make(ctx: TrialContext) -> Operator:
+        brief = brief_for(ctx.system, ctx.condition.mode, ctx.condition.param_dict())
         inner = person.operator_for(
             ctx.system,
             goal=goal,
-            mode=ctx.condition.mode,
-            mode_params=ctx.condition.param_dict(),
+            brief=brief,
             trial_index=ctx.trial.index - 1,  # from 0: the first trial has no practice yet
         )
         return _Labelled(inner, person.label)
@@ -200,6 +201,10 @@ def dry_run(
     rerun: bool = False,
 ) -> DryRunSummary:
     """Run ``participants`` simulated sessions of a protocol in ``jobs`` processes.
+
+    Eight parameters and about 75 lines on purpose: this is the ``atvs dry-run`` command
+    as a function (its options, keyword-only, one to one), and its body is the one place
+    that owns the worker pool, the progress bar and the summary.
 
     ``rerun``: also write every trial's ``trial.rrd`` (off by default: the export adds
     to every trial's cost and a dry run is about the numbers; ``atvs replay SESSION

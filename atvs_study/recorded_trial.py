@@ -14,8 +14,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from atvs_study.data_layout import (
+    EVENTS_FILE,
+    PROTOCOL_COPY,
+    SAMPLES_PARQUET,
+    SESSION_FILE,
+    TRIAL_FILE,
+)
 from atvs_study.errors import UserError
-from atvs_study.layout import EVENTS_FILE, PROTOCOL_COPY, SAMPLES_PARQUET, SESSION_FILE, TRIAL_FILE
 from sims.base import Scene, System
 
 
@@ -129,7 +135,7 @@ def _scenario_for(trial: TrialData, system: System) -> object | None:
     name = trial.meta.get("scenario")
     protocol_file = _protocol_copy(trial.dir)
     if not name or (protocol_file is None and name == "default"):
-        return getattr(system, "scenario", None)
+        return system.scenario
     if protocol_file is None:
         raise UserError(
             str(trial.dir / TRIAL_FILE),

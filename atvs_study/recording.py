@@ -35,7 +35,7 @@ import pyarrow as pa
 import pyarrow.ipc
 import pyarrow.parquet as pq
 
-from atvs_study.layout import SAMPLES_PARQUET, SAMPLES_STREAM, SCHEMA
+from atvs_study.data_layout import SAMPLES_PARQUET, SAMPLES_STREAM, SCHEMA
 from atvs_study.loop import StepRecord
 from atvs_study.operators.base import AXES, BUTTONS
 
@@ -160,6 +160,8 @@ class Recorder:
     passed since the last one, whichever comes first.
     """
 
+    # Seven parameters on purpose: the trial folder and its shape (joints, logs), keyword-
+    # only, then the flush policy and the clock, which tests replace.
     def __init__(
         self,
         trial_dir: Path,

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from atvs_study.data_layout import TRIAL_FILE
 from atvs_study.errors import UserError
-from atvs_study.layout import TRIAL_FILE
 from atvs_study.recorded_trial import TrialData, column, load_trial, trial_system
 
 

@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Protocol
 
 from atvs_study.clock import AsFastClock, Clock
+from atvs_study.data_layout import EVENTS_FILE
 from atvs_study.display import Display, NullDisplay
 from atvs_study.goal import TaskGoal
-from atvs_study.layout import EVENTS_FILE
 from atvs_study.loop import Arbiter, StepRecord
 from atvs_study.operators.base import Operator
 from atvs_study.protocol import Condition

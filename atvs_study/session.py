@@ -26,8 +26,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from atvs_study.errors import UserError
-from atvs_study.layout import (
+from atvs_study.data_layout import (
     EVENTS_FILE,
     PROTOCOL_COPY,
     SAMPLES_PARQUET,
@@ -39,6 +38,7 @@ from atvs_study.layout import (
     session_dir,
     tlx_file_name,
 )
+from atvs_study.errors import UserError
 from atvs_study.protocol import Protocol
 from atvs_study.recording import (
     EventLog,

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from atvs_study import counterbalance
+from atvs_study.data_layout import check_id, trial_dir_name
 from atvs_study.errors import UserError
-from atvs_study.layout import check_id, trial_dir_name
 from atvs_study.protocol import Protocol
 
 

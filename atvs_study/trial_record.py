@@ -18,8 +18,8 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+from atvs_study.data_layout import SCHEMA, TRIAL_FILE
 from atvs_study.goal import TaskGoal
-from atvs_study.layout import SCHEMA, TRIAL_FILE
 from atvs_study.recording import json_number, write_json_atomic
 from atvs_study.session_plan import PlannedTrial
 

@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from atvs_study.command import Command
+from atvs_study.data_layout import RERUN_FILE
 from atvs_study.display import Hud
 from atvs_study.errors import UserError
-from atvs_study.layout import RERUN_FILE
 from atvs_study.loop import Loop, LoopConfig, StepRecord
 from atvs_study.monitor import TrialMonitor
 from atvs_study.operators.base import operator_label

@@ -22,8 +22,9 @@ from atvs_study.bench.measure import (
     host_pauses,
     percentiles,
 )
-from atvs_study.bench.protocols import write_protocol
-from atvs_study.layout import SAMPLES_PARQUET, TRIAL_FILE
+from atvs_study.bench.pilot_copies import write_protocol
+from atvs_study.data_layout import SAMPLES_PARQUET, TRIAL_FILE
+from atvs_study.display import mujoco_pair
 from atvs_study.operators.base import AXES, N_AXES, N_BUTTONS, Operator, OperatorInput
 from sims.base import Observation
 
@@ -160,7 +161,7 @@ def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress
         from atvs_study.ui.window import PygameDisplay
 
         system = sims.make(name)
-        pair = (system.model, system.data) if hasattr(system, "model") else None
+        pair = mujoco_pair(system)
         window = PygameDisplay(mujoco=pair)
         display = _TimedDisplay(window)
         clock = _TimedClock(RealTimeClock())

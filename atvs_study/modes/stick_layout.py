@@ -3,15 +3,12 @@
 Two layouts, chosen by the mode parameter ``control``:
 
 ``joint``  each axis drives one joint, as on the real machine's two joysticks. Which
-           axis drives which TIP joint depends on the kinematic structure, so the table
-           is keyed by `SystemSpec.kinematics` (like the tip kinematics registry):
-
-           forwarder (``forwarder-crane``): left x = slew, left y = main boom,
-           right y = outer boom (arm), right x = telescope, right twist = rotator — the
-           usual Scandinavian two-lever pattern;
-           loader (``gantry``): right x = trolley, right y = hoist, left x = rotator —
-           the same hand positions as its boom-tip layout, since a gantry's joints *are*
-           the tip's x and z.
+           axis drives which joint is the machine's own (`SystemSpec.joint_sticks`):
+           on the forwarder left x = slew, left y = main boom, right y = outer boom
+           (arm), right x = telescope, right twist = rotator — the usual Scandinavian
+           two-lever pattern; on the loader right x = trolley, right y = hoist,
+           left x = rotator — the same hand positions as its boom-tip layout, since a
+           gantry's joints *are* the tip's x and z.
 
            A protocol may override any of it with ``joint_axes``, e.g.
            ``"boom=-left_y,rotator=left_twist"`` (a leading ``-`` flips the sign).
@@ -27,7 +24,7 @@ deflection is rescaled so that the response starts at zero (no jump at the dead-
 Joint references are ``deflection × JointSpec.speed_limit``; tip references that would
 ask a joint for more than its limit are scaled down as a whole, keeping the direction.
 
-`Layout.input_for` is the inverse: the stick input that would produce given joint or tip
+`StickLayout.input_for` is the inverse: the stick input that would produce given joint or tip
 velocities. Simulated operators use it to turn an intention into stick positions; the
 guidance mode uses it to express a desired motion as a force on the sticks.
 """
@@ -42,20 +39,13 @@ from atvs_study.control.tip import TipKinematics
 from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, OperatorInput
 from sims.base import JointRole, Observation, SystemSpec
 
-# TIP joints in spec order, then the rotator, per kinematic structure.
-_JOINT_AXES: dict[str, tuple[tuple[str, ...], str]] = {
-    "forwarder-crane": (("left_x", "left_y", "right_y", "right_x"), "right_twist"),
-    "gantry": (("right_x", "right_y"), "left_x"),
-}
-_DEFAULT_JOINT_AXES = (("right_x", "right_y", "left_y", "left_x", "left_twist"), "right_twist")
-
 # Boom-tip layout: world x, y, z velocity from these axes; rotator from ROT_AXIS.
 TIP_AXES: tuple[str, str, str] = ("right_x", "left_y", "right_y")
 TIP_ROTATOR_AXIS = "left_x"
 
 _CLOSE = BUTTONS.index("grip_close")
 _OPEN = BUTTONS.index("grip_open")
-# `Layout.guidance`: the axes of (left x, left y), (right x, right y)
+# `StickLayout.guidance`: the axes of (left x, left y), (right x, right y)
 _GUIDE_AXES = np.array([AXES.index(a) for a in ("left_x", "left_y", "right_x", "right_y")])
 
 
@@ -95,7 +85,7 @@ def parse_joint_axes(text: str, spec: SystemSpec) -> dict[int, tuple[int, float]
     return out
 
 
-class Layout:
+class StickLayout:
     """One stick layout for one system (see the module docstring)."""
 
     def __init__(
@@ -125,7 +115,7 @@ class Layout:
         # joint control: each joint's (axis, sign); -1 = not on the sticks
         self.axis_of = np.full(n, -1)
         self.sign_of = np.ones(n)
-        tip_axes, rot_axis = _JOINT_AXES.get(spec.kinematics, _DEFAULT_JOINT_AXES)
+        tip_axes, rot_axis = spec.joint_sticks.tip, spec.joint_sticks.rotator
         for k, i in enumerate(self.tip):
             if k < len(tip_axes):
                 self.axis_of[i] = AXES.index(tip_axes[k])
