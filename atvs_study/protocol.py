@@ -17,6 +17,8 @@ import argparse
 import dataclasses
 import difflib
 import hashlib
+import math
+import reprlib
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -47,6 +49,42 @@ KNOWN_MODES: tuple[str, ...] = (
 )
 QUESTIONNAIRES: tuple[str, ...] = ("tlx",)
 LAYOUTS: tuple[str, ...] = ("gamepad", "two_sticks")
+
+# --- limits: what a protocol that validates may ask for (each refusal names its bound) -----
+# Generous for any study we can imagine, small enough that a validated file always runs:
+# a trial's work is time_limit × physics rate substeps, a session's the trial count.
+MAX_SEED = 2**63 - 1  # seeds are drawn from and passed on as 64-bit numbers
+MAX_NAME = 200  # characters of a title, label or free-text parameter
+MAX_TEXT = 20_000  # characters of an instructions text
+MAX_LIST = 1_000  # entries of any list (design.seeds, …)
+MAX_CONDITIONS = 64
+MAX_SCENARIOS = 64
+MAX_TRIALS_PER_CONDITION = 200  # practice + measured
+MAX_TRIALS_PER_SESSION = 1_000
+CONTROL_RATE = (1.0, 1_000.0)  # Hz
+PHYSICS_RATE = (1.0, 20_000.0)  # Hz
+FRAME_RATE = (1.0, 240.0)  # Hz
+MAX_TIME_LIMIT = 3_600.0  # s of simulated time per trial
+MAX_LOGS = 100
+MAX_DEVICE_INDEX = 63  # joystick slot, axis or button number
+# A scenario parameter is a scalar or a short flat array of scalars (a (lo, hi) range).
+MAX_SCENARIO_ARRAY = 16
+
+# Values are echoed in one-line errors: a 100 KB string, a 4,000-digit number or a deeply
+# nested array is shown cut short, never in full.
+_SHORT = reprlib.Repr()
+_SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 60
+_SHORT.maxlevel, _SHORT.maxlist, _SHORT.maxdict = 2, 4, 4
+
+
+def _shown(value: Any) -> str:
+    return _SHORT.repr(value)
+
+
+def _cut(text: str, limit: int = 160) -> str:
+    """A message from elsewhere (a scenario's own check), cut to one short line."""
+    text = " ".join(text.split())
+    return text if len(text) <= limit else f"{text[: limit - 1]}…"
 
 
 # --- the typed protocol -------------------------------------------------------------------
@@ -226,6 +264,8 @@ class _Table:
     def where(self, key: str) -> str:
         if not key:
             return self.path or "(top level)"
+        if len(key) > 60:  # a key is echoed too: a pasted 100 KB key is cut
+            key = f"{key[:40]}…({len(key)} characters)"
         return f"{self.path}.{key}" if self.path else key
 
     def error(self, key: str, problem: str, fix: str = "") -> UserError:
@@ -241,30 +281,56 @@ class _Table:
             raise self.error(key, "is missing", f"add {key} = …")
         return default
 
-    def string(self, key: str, default: Any = _MISSING, *, choices: tuple[str, ...] = ()) -> str:
+    def string(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        choices: tuple[str, ...] = (),
+        max_length: int = MAX_NAME,
+    ) -> str:
         value = self._get(key, default)
         if not isinstance(value, str):
             raise self.error(key, f"must be a string, got {_kind(value)}", 'quote it: "…"')
         if choices and value not in choices:
-            close = difflib.get_close_matches(value, choices, n=1)
+            close = difflib.get_close_matches(value[:100], choices, n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
             raise self.error(
-                key, f"{value!r} is not allowed", f"{hint}use one of {', '.join(choices)}"
+                key, f"{_shown(value)} is not allowed", f"{hint}use one of {', '.join(choices)}"
+            )
+        if len(value) > max_length:
+            raise self.error(
+                key,
+                f"is {len(value)} characters long, more than {max_length}",
+                f"shorten it to {max_length} characters or fewer",
             )
         return value
 
     def ident(self, key: str, default: Any = _MISSING) -> str:
         value = self.string(key, default)
         if not ID_PATTERN.fullmatch(value):
-            raise self.error(key, f"{value!r} is not a valid id", f"use {ID_RULE}")
+            raise self.error(key, f"{_shown(value)} is not a valid id", f"use {ID_RULE}")
         return value
 
-    def integer(self, key: str, default: Any = _MISSING, *, minimum: int | None = None) -> int:
+    def integer(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        minimum: int | None = None,
+        maximum: int = MAX_SEED,
+    ) -> int:
         value = self._get(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(key, f"must be a whole number, got {_kind(value)}", f"e.g. {key} = 1")
         if minimum is not None and value < minimum:
-            raise self.error(key, f"must be >= {minimum}, got {value}", f"use {minimum} or more")
+            raise self.error(
+                key, f"must be >= {minimum}, got {_shown(value)}", f"use {minimum} or more"
+            )
+        if value > maximum:
+            raise self.error(
+                key, f"must be <= {maximum}, got {_shown(value)}", f"use {maximum} or less"
+            )
         return value
 
     def number(
@@ -276,20 +342,28 @@ class _Table:
         minimum: float | None = None,
         maximum: float | None = None,
     ) -> float:
+        """A finite number; ``None`` only when that is the default (the key is absent)."""
         value = self._get(key, default)
         if value is None:
             return value
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(key, f"must be a number, got {_kind(value)}", f"e.g. {key} = 1.0")
-        if value != value:
-            raise self.error(key, "must be a number, got nan", f"e.g. {key} = 1.0")
-        if positive and not value > 0:
-            raise self.error(key, f"must be > 0, got {value}", "use a positive number")
-        if minimum is not None and value < minimum:
-            raise self.error(key, f"must be >= {minimum}, got {value}", f"use {minimum} or more")
-        if maximum is not None and value > maximum:
-            raise self.error(key, f"must be <= {maximum}, got {value}", f"use {maximum} or less")
-        return float(value)
+        number = _finite(value)
+        if number is None:
+            raise self.error(
+                key, f"must be a finite number, got {_shown(value)}", f"e.g. {key} = 1.0"
+            )
+        if positive and not number > 0:
+            raise self.error(key, f"must be > 0, got {_shown(value)}", "use a positive number")
+        if minimum is not None and number < minimum:
+            raise self.error(
+                key, f"must be >= {minimum:g}, got {_shown(value)}", f"use {minimum:g} or more"
+            )
+        if maximum is not None and number > maximum:
+            raise self.error(
+                key, f"must be <= {maximum:g}, got {_shown(value)}", f"use {maximum:g} or less"
+            )
+        return number
 
     def boolean(self, key: str, default: Any = _MISSING) -> bool:
         value = self._get(key, default)
@@ -298,19 +372,36 @@ class _Table:
         return value
 
     def strings(self, key: str, default: Any = _MISSING) -> tuple[str, ...]:
-        value = self._get(key, default)
-        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
-            raise self.error(key, f"must be a list of strings, got {_kind(value)}", '["a", "b"]')
+        value = self._list(key, default)
+        if not all(isinstance(v, str) and len(v) <= MAX_NAME for v in value):
+            raise self.error(
+                key, f"must be a list of strings of up to {MAX_NAME} characters", '["a", "b"]'
+            )
         return tuple(value)
 
-    def integers(self, key: str, default: Any = _MISSING, *, minimum: int = 0) -> tuple[int, ...]:
-        value = self._get(key, default)
-        ok = isinstance(value, list | tuple) and all(
-            isinstance(v, int) and not isinstance(v, bool) and v >= minimum for v in value
+    def integers(
+        self, key: str, default: Any = _MISSING, *, minimum: int = 0, maximum: int = MAX_SEED
+    ) -> tuple[int, ...]:
+        value = self._list(key, default)
+        ok = all(
+            isinstance(v, int) and not isinstance(v, bool) and minimum <= v <= maximum
+            for v in value
         )
         if not ok:
-            raise self.error(key, f"must be a list of whole numbers >= {minimum}", "[1, 2, 3]")
+            raise self.error(
+                key, f"must be a list of whole numbers {minimum}..{maximum}", "[1, 2, 3]"
+            )
         return tuple(value)
+
+    def _list(self, key: str, default: Any) -> list[Any] | tuple[Any, ...]:
+        value = self._get(key, default)
+        if not isinstance(value, list | tuple):
+            raise self.error(key, f"must be a list, got {_kind(value)}", f"{key} = [ … ]")
+        if len(value) > MAX_LIST:
+            raise self.error(
+                key, f"has {len(value)} entries, more than {MAX_LIST}", "list fewer entries"
+            )
+        return value
 
     def table(self, key: str, known: tuple[str, ...], *, required: bool = False) -> _Table:
         if key not in self.data and required:
@@ -318,17 +409,81 @@ class _Table:
         return _Table(self.file, self.data.get(key, {}), self.where(key), known)
 
     def raw_table(self, key: str) -> dict[str, Any]:
-        """A table whose keys are checked elsewhere (mode or scenario parameters)."""
+        """A table whose keys are checked elsewhere (mode or scenario parameters).
+
+        Its values are checked here as values: a finite number, a whole number within
+        ±MAX_SEED, true/false, a string of up to MAX_NAME characters, or a flat array of
+        up to MAX_SCENARIO_ARRAY of those (a range such as ``log_length = [3.0, 3.5]``).
+        What each name means is for the mode or the scenario to check.
+        """
         value = self.data.get(key, {})
         if not isinstance(value, dict):
             raise self.error(key, f"must be a table, got {_kind(value)}", f"{key} = {{ … }}")
+        sub = _Table(self.file, value, self.where(key), tuple(value))
+        for name, item in value.items():
+            if isinstance(item, list):
+                if len(item) > MAX_SCENARIO_ARRAY:
+                    raise sub.error(
+                        name,
+                        f"has {len(item)} entries, more than {MAX_SCENARIO_ARRAY}",
+                        "give a short list, e.g. a [low, high] range",
+                    )
+                for i, entry in enumerate(item):
+                    sub.scalar(f"{name}[{i}]", entry)
+            else:
+                sub.scalar(name, item)
         return value
 
-    def array_of_tables(self, key: str, known: tuple[str, ...]) -> list[_Table]:
+    def scalar(self, key: str, value: Any) -> None:
+        """Refuse a parameter value that is not a plain, bounded scalar (see `raw_table`)."""
+        if isinstance(value, bool):
+            return
+        if isinstance(value, str):
+            if len(value) > MAX_NAME:
+                raise self.error(
+                    key,
+                    f"is {len(value)} characters long, more than {MAX_NAME}",
+                    f"shorten it to {MAX_NAME} characters or fewer",
+                )
+            return
+        if isinstance(value, int):
+            if abs(value) > MAX_SEED:
+                raise self.error(
+                    key, f"{_shown(value)} is out of range", f"use a number within ±{MAX_SEED}"
+                )
+            return
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                raise self.error(
+                    key, f"must be a finite number, got {value}", "give a finite value"
+                )
+            return
+        raise self.error(
+            key,
+            f"must be a number, true/false or a string, got {_kind(value)}",
+            "give a plain value (arrays only one level deep)",
+        )
+
+    def array_of_tables(
+        self, key: str, known: tuple[str, ...], *, max_items: int = MAX_LIST
+    ) -> list[_Table]:
         value = self.data.get(key, [])
         if not isinstance(value, list):
             raise self.error(key, f"must be an array of tables, got {_kind(value)}", f"[[{key}]]")
+        if len(value) > max_items:
+            raise self.error(
+                key, f"has {len(value)} entries, more than {max_items}", f"use {max_items} or fewer"
+            )
         return [_Table(self.file, v, f"{self.where(key)}[{i}]", known) for i, v in enumerate(value)]
+
+
+def _finite(value: int | float) -> float | None:
+    """``value`` as a finite float, or None (NaN, ±inf, or an integer too large for a float)."""
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
 
 
 def _kind(value: Any) -> str:
@@ -338,7 +493,7 @@ def _kind(value: Any) -> str:
         return "a table"
     if isinstance(value, list):
         return "a list"
-    return f"{value!r} (a {type(value).__name__})"
+    return f"{_shown(value)} (a {type(value).__name__})"
 
 
 # --- sections -----------------------------------------------------------------------------
@@ -365,23 +520,29 @@ def _study(top: _Table) -> Study:
         id=sid,
         title=t.string("title", sid),
         seed=t.integer("seed", 0, minimum=0),
-        instructions=t.string("instructions", ""),
+        instructions=t.string("instructions", "", max_length=MAX_TEXT),
     )
 
 
 def _rates(top: _Table) -> Rates:
     t = top.table("rates", ("control", "physics", "frame"))
-    control = t.number("control", None, positive=True)
-    physics = t.number("physics", None, positive=True)
+    control = t.number("control", None, minimum=CONTROL_RATE[0], maximum=CONTROL_RATE[1])
+    physics = t.number("physics", None, minimum=PHYSICS_RATE[0], maximum=PHYSICS_RATE[1])
     if control is not None and physics is not None:
-        ratio = physics / control
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise t.error(
-                "physics",
-                f"{physics:g} Hz is not a whole multiple of rates.control ({control:g} Hz)",
-                f"use e.g. {control * max(1, round(ratio)):g}",
-            )
-    return Rates(control=control, physics=physics, frame=t.number("frame", 30.0, positive=True))
+        _check_rates(t, "physics", control, physics)
+    frame = t.number("frame", 30.0, minimum=FRAME_RATE[0], maximum=FRAME_RATE[1])
+    return Rates(control=control, physics=physics, frame=frame)
+
+
+def _check_rates(t: _Table, key: str, control: float, physics: float) -> None:
+    """Physics must be a whole multiple of control (the substeps of one control period)."""
+    ratio = physics / control  # both within their bounds: finite, ≥ 1
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise t.error(
+            key,
+            f"{physics:g} Hz physics is not a whole multiple of {control:g} Hz control",
+            f"use e.g. physics = {control * max(1, round(ratio)):g}",
+        )
 
 
 def _task(top: _Table) -> TaskSpec:
@@ -397,18 +558,22 @@ def _task(top: _Table) -> TaskSpec:
             f"is the same region as task.source ({source!r})",
             "deliver the logs to another region",
         )
+    logs = t.integer("logs", 1, minimum=1, maximum=MAX_LOGS)
+    time_limit = t.number("time_limit", 120.0, positive=True, maximum=MAX_TIME_LIMIT)
+    # settle_time may exceed time_limit: such trials time out, which is an outcome
+    settle_time = t.number("settle_time", 0.5, minimum=0.0, maximum=60.0)
     return TaskSpec(
-        goal=TaskGoal(source=source, target=target, logs=t.integer("logs", 1, minimum=1)),
-        time_limit=t.number("time_limit", 120.0, positive=True),
-        settle_time=t.number("settle_time", 0.5, minimum=0.0),
-        rest_speed=t.number("rest_speed", 0.05, positive=True),
+        goal=TaskGoal(source=source, target=target, logs=logs),
+        time_limit=time_limit,
+        settle_time=settle_time,
+        rest_speed=t.number("rest_speed", 0.05, positive=True, maximum=10.0),
     )
 
 
 def _scenarios(top: _Table) -> tuple[Scenario, ...]:
     if not top.has("scenarios"):
         return (Scenario(name="default"),)
-    tables = top.array_of_tables("scenarios", ("name", "params"))
+    tables = top.array_of_tables("scenarios", ("name", "params"), max_items=MAX_SCENARIOS)
     if not tables:
         raise top.error("scenarios", "is empty", "add at least one [[scenarios]] or remove it")
     out: list[Scenario] = []
@@ -421,7 +586,9 @@ def _scenarios(top: _Table) -> tuple[Scenario, ...]:
 
 
 def _conditions(top: _Table, registry: ModeRegistry) -> tuple[Condition, ...]:
-    tables = top.array_of_tables("conditions", ("id", "mode", "label", "instructions", "params"))
+    tables = top.array_of_tables(
+        "conditions", ("id", "mode", "label", "instructions", "params"), max_items=MAX_CONDITIONS
+    )
     if not tables:
         raise top.error("conditions", "no conditions", "add at least one [[conditions]] table")
     names = registry.names()
@@ -451,7 +618,7 @@ def _conditions(top: _Table, registry: ModeRegistry) -> tuple[Condition, ...]:
                 id=cid,
                 mode=mode,
                 label=t.string("label", cid),
-                instructions=t.string("instructions", ""),
+                instructions=t.string("instructions", "", max_length=MAX_TEXT),
                 params=tuple(sorted(resolved.items())),
                 given=tuple(sorted(given.items())),
             )
@@ -480,10 +647,27 @@ def _design(top: _Table, conditions: tuple[Condition, ...]) -> Design:
                 f"must list every condition id exactly once; got {list(order)}",
                 f"use a permutation of {list(ids)}",
             )
+    practice = t.integer("practice_trials", 1, minimum=0, maximum=MAX_TRIALS_PER_CONDITION)
+    measured = t.integer("measured_trials", 4, minimum=1, maximum=MAX_TRIALS_PER_CONDITION)
+    if practice + measured > MAX_TRIALS_PER_CONDITION:
+        raise t.error(
+            "practice_trials",
+            f"{practice} practice + {measured} measured trials per condition is more than "
+            f"{MAX_TRIALS_PER_CONDITION}",
+            "plan fewer trials per condition",
+        )
+    per_session = len(ids) * (practice + measured)
+    if per_session > MAX_TRIALS_PER_SESSION:
+        raise t.error(
+            "measured_trials",
+            f"{len(ids)} conditions × {practice + measured} trials = {per_session} trials per "
+            f"session, more than {MAX_TRIALS_PER_SESSION}",
+            "plan fewer trials or split the study into sessions",
+        )
     return Design(
         counterbalance=kind,
-        practice_trials=t.integer("practice_trials", 1, minimum=0),
-        measured_trials=t.integer("measured_trials", 4, minimum=1),
+        practice_trials=practice,
+        measured_trials=measured,
         order=order,
         seeds=t.integers("seeds", ()),
     )
@@ -497,8 +681,8 @@ def _binding(t: _Table, name: str, cls: type, index_key: str) -> Any:
     known = ("device", index_key, "invert") if index_key == "axis" else ("device", index_key)
     b = t.table(name, known)
     kwargs: dict[str, Any] = {
-        "device": b.integer("device", 0, minimum=0),
-        index_key: b.integer(index_key, minimum=0),
+        "device": b.integer("device", 0, minimum=0, maximum=MAX_DEVICE_INDEX),
+        index_key: b.integer(index_key, minimum=0, maximum=MAX_DEVICE_INDEX),
     }
     if index_key == "axis":
         kwargs["invert"] = b.boolean("invert", False)
@@ -594,6 +778,18 @@ def parse_protocol(raw: bytes, source: Path, *, registry: ModeRegistry | None = 
         raise UserError(
             f"{file}: (syntax)", f"not valid TOML: {exc}", "fix the line shown"
         ) from None
+    except RecursionError:
+        raise UserError(
+            f"{file}: (syntax)",
+            "arrays or inline tables are nested too deeply to read",
+            "no protocol value nests more than one array deep; remove the nesting",
+        ) from None
+    except ValueError as exc:  # a whole number longer than Python converts (4,300 digits)
+        raise UserError(
+            f"{file}: (syntax)",
+            f"a value cannot be read ({str(exc).split(';')[0]})",
+            f"no protocol value is that large; whole numbers are at most {MAX_SEED}",
+        ) from None
     top = _Table(file, data, "", _TOP)
     schema = top.integer("schema", SCHEMA)
     if schema != SCHEMA:
@@ -677,10 +873,13 @@ def scenario_object(
     for key in params:
         if key not in fields:
             raise UserError(f"{where}.{key}", "unknown scenario parameter", _closest(key, fields))
+        problem = _field_mismatch(getattr(default, key), params[key])
+        if problem:
+            raise UserError(f"{where}.{key}", problem, "see the system's scenario fields")
     try:
         return dataclasses.replace(default, **{k: _as_field(v) for k, v in params.items()})
     except (TypeError, ValueError) as exc:
-        raise UserError(where, str(exc), "see the system's scenario fields") from None
+        raise UserError(where, _cut(str(exc)), "see the system's scenario fields") from None
 
 
 def _as_field(value: Any) -> Any:
@@ -688,8 +887,44 @@ def _as_field(value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
+def _field_mismatch(default: Any, value: Any) -> str | None:
+    """Why ``value`` cannot stand for a scenario field whose default is ``default``.
+
+    The default says the type: a number, a whole number, true/false, a string, or a
+    tuple of those (given as an array; the scenario checks its length and order). A field
+    holding objects (the forwarder's log shapes) is not a protocol value.
+    """
+    if isinstance(default, tuple):
+        if not isinstance(value, list):
+            return f"must be an array like {list(default)!r}, got {_kind(value)}"
+        kinds = {type(d) for d in default}
+        if not kinds <= {bool, int, float, str}:
+            return "cannot be set in a protocol (it holds objects, not values)"
+        for item in value:
+            if default and _field_mismatch(default[0], item):
+                return f"entries must be like {default[0]!r}, got {_shown(item)}"
+        return None
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else f"must be true or false, got {_kind(value)}"
+    if isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+        return None if ok else f"must be a whole number, got {_kind(value)}"
+    if isinstance(default, float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        return None if ok else f"must be a number, got {_kind(value)}"
+    if isinstance(default, str):
+        return None if isinstance(value, str) else f"must be a string, got {_kind(value)}"
+    return "cannot be set in a protocol (it holds objects, not values)"
+
+
 def check_against_system(protocol: Protocol, system: object) -> dict[str, object | None]:
-    """Region and scenario names against a built system; returns scenario objects by name."""
+    """The protocol against a built system; returns scenario objects by name.
+
+    Checked: region names, the rates against the system's defaults, every scenario's
+    fields, that each scenario places its logs (a reset with seed 0) and holds at least
+    ``task.logs`` of them, and ``joint_axes`` overrides against the machine's joints and
+    the stick axes. The system is reset to its default scenario afterwards.
+    """
     scene = system.scene()  # type: ignore[attr-defined]
     regions = tuple(r.name for r in scene.regions)
     for key in ("source", "target"):
@@ -697,11 +932,57 @@ def check_against_system(protocol: Protocol, system: object) -> dict[str, object
         if name not in regions:
             raise UserError(
                 f"{protocol.source}: task.{key}",
-                f"{protocol.system} has no region {name!r}",
+                f"{protocol.system} has no region {_shown(name)}",
                 f"use one of {', '.join(regions)}",
             )
+    spec = system.spec  # type: ignore[attr-defined]
+    rates = _Table(str(protocol.source), {}, "rates", ())
+    _check_rates(
+        rates,
+        "physics" if protocol.rates.physics is not None else "control",
+        protocol.rates.control or spec.control_rate,
+        protocol.rates.physics or spec.physics_rate,
+    )
+    _check_joint_axes(protocol, spec)
     default = getattr(system, "scenario", None)
-    return {s.name: scenario_object(protocol, s, default) for s in protocol.scenarios}
+    scenarios = {s.name: scenario_object(protocol, s, default) for s in protocol.scenarios}
+    for index, (name, scenario) in enumerate(scenarios.items()):
+        where = f"{protocol.source}: scenarios[{index}]"
+        try:
+            first = system.reset(scenario=scenario, seed=0)  # type: ignore[attr-defined]
+        except (TypeError, ValueError, ArithmeticError) as exc:
+            raise UserError(
+                f"{where}.params",
+                f"scenario {name!r} cannot be set up: {_cut(str(exc))}",
+                "see the system's scenario fields",
+            ) from None
+        placed = len(first.log_pos)
+        if placed < protocol.task.goal.logs:
+            raise UserError(
+                f"{protocol.source}: task.logs",
+                f"{protocol.task.goal.logs} logs to deliver, but scenario {name!r} places {placed}",
+                "deliver fewer logs or place more in the scenario",
+            )
+    system.reset(scenario=default, seed=0)  # type: ignore[attr-defined]
+    return scenarios
+
+
+def _check_joint_axes(protocol: Protocol, spec: Any) -> None:
+    """A condition's ``joint_axes`` override names joints of this machine and stick axes."""
+    from atvs_study.modes.layout import parse_joint_axes
+
+    for index, condition in enumerate(protocol.conditions):
+        text = condition.param_dict().get("joint_axes")
+        if not isinstance(text, str) or not text:
+            continue
+        try:
+            parse_joint_axes(text, spec)
+        except ValueError as exc:
+            raise UserError(
+                f"{protocol.source}: conditions[{index}].params.joint_axes",
+                _cut(str(exc).removeprefix("joint_axes: ")),
+                'write joint=axis pairs, e.g. "boom=-left_y,rotator=left_twist"',
+            ) from None
 
 
 def cli_validate(args: argparse.Namespace) -> int:

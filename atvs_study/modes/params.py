@@ -7,10 +7,16 @@ protocol loader validates a condition's table against them at the edge, and
 
 from __future__ import annotations
 
+import math
+import reprlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 ParamValue = float | int | bool | str
+
+# Values are echoed in one-line errors: a 100 KB string or a 4,000-digit number is cut.
+_SHORT = reprlib.Repr()
+_SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 60
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,22 +33,26 @@ class ParamSpec:
 
     def check(self, value: object) -> str | None:
         """None if ``value`` is acceptable, else a sentence saying what is expected."""
+        shown = _SHORT.repr(value)
         if self.choices:
-            if value not in self.choices:
-                return f"expected one of {', '.join(map(repr, self.choices))}, got {value!r}"
+            if not isinstance(value, str) or value not in self.choices:
+                return f"expected one of {', '.join(map(repr, self.choices))}, got {shown}"
             return None
         if isinstance(self.default, str):  # free text (no choices), e.g. a layout override
-            return None if isinstance(value, str) else f"expected a string, got {value!r}"
+            return None if isinstance(value, str) else f"expected a string, got {shown}"
         if isinstance(self.default, bool):
-            return None if isinstance(value, bool) else f"expected true or false, got {value!r}"
+            return None if isinstance(value, bool) else f"expected true or false, got {shown}"
         if isinstance(value, bool) or not isinstance(value, int | float):
-            return f"expected a number ({self.unit or 'no unit'}), got {value!r}"
+            return f"expected a number ({self.unit or 'no unit'}), got {shown}"
         if isinstance(self.default, int) and not isinstance(value, int):
-            return f"expected a whole number, got {value!r}"
+            return f"expected a whole number, got {shown}"
+        # NaN compares false with both bounds, so it would pass them: refuse it by name
+        if isinstance(value, float) and not math.isfinite(value):
+            return f"must be a finite number, got {value}"
         if self.minimum is not None and value < self.minimum:
-            return f"must be >= {self.minimum}, got {value}"
+            return f"must be >= {self.minimum}, got {shown}"
         if self.maximum is not None and value > self.maximum:
-            return f"must be <= {self.maximum}, got {value}"
+            return f"must be <= {self.maximum}, got {shown}"
         return None
 
 
