@@ -35,6 +35,7 @@ import pyarrow as pa
 import pyarrow.ipc
 import pyarrow.parquet as pq
 
+from analysis.integrity import CHECKSUM_KEY, samples_sha256
 from atvs_study.layout import SAMPLES_PARQUET, SAMPLES_STREAM, SCHEMA
 from atvs_study.loop import StepRecord
 from atvs_study.operators.base import AXES, BUTTONS
@@ -318,6 +319,8 @@ def read_stream(path: Path) -> pa.Table | None:
 def stream_to_parquet(trial_dir: Path, metadata: Mapping[str, str] | None = None) -> int:
     """Convert ``samples.arrows`` to ``samples.parquet`` (atomically), then drop the stream.
 
+    The parquet metadata gains ``samples_sha256``, the digest of the rows kept
+    (`analysis.integrity`): analysis recomputes it on load, so damaged data are caught.
     Returns the number of rows kept (0 and no parquet when the stream holds no schema).
     """
     trial_dir = Path(trial_dir)
@@ -330,6 +333,7 @@ def stream_to_parquet(trial_dir: Path, metadata: Mapping[str, str] | None = None
     meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
     meta.update(metadata or {})
     meta["schema"] = str(SCHEMA)
+    meta[CHECKSUM_KEY] = samples_sha256(table)
     table = table.replace_schema_metadata(meta)
     tmp = parquet.with_name(f".{parquet.name}.{os.getpid()}.tmp")
     pq.write_table(table, tmp)

@@ -129,6 +129,28 @@ def test_samples_parquet_equals_what_was_recorded(tmp_path):
     assert str(table.schema.field("btn_start").type) == "bool"
 
 
+def test_parquet_carries_the_checksum_of_its_rows(tmp_path):
+    from analysis.integrity import CHECKSUM_KEY, samples_sha256
+
+    steps = make_steps(23, seed=2)
+    rec = Recorder(tmp_path, joints=JOINTS, n_logs=N_LOGS, rows_per_flush=7)
+    for s in steps:
+        rec.record(s)
+    stream = read_stream(tmp_path / SAMPLES_STREAM)  # 3 batches of 7 (the last 2 buffered)
+    rec.close()
+    table = pq.read_table(tmp_path / SAMPLES_PARQUET)
+    digest = table.schema.metadata[CHECKSUM_KEY.encode()].decode()
+    assert digest == samples_sha256(table)
+    # by value, not by storage: the stream's chunked 21 rows hash like the parquet's first 21
+    assert samples_sha256(stream) == samples_sha256(table.slice(0, 21))
+    changed = table.set_column(
+        table.column_names.index("tip_x"),
+        "tip_x",
+        [np.nextafter(table.column("tip_x").to_numpy(), 1.0)],
+    )
+    assert samples_sha256(changed) != digest
+
+
 def test_stream_is_readable_after_a_crash_up_to_the_last_whole_batch(tmp_path):
     steps = make_steps(20, seed=1)
     rec = Recorder(tmp_path, joints=JOINTS, n_logs=N_LOGS, rows_per_flush=5)
