@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.catalogue import METRICS
-from analysis.load import StudyData
+from analysis.load import DamagedData, Problem, StudyData
 from analysis.trial_metrics import trial_metrics
 
 DESIGN_COLUMNS = (
@@ -54,10 +54,14 @@ class TrialTable:
 def exclusion_reason(row: pd.Series) -> str:
     """Why a trial is left out of the comparisons ('' when it is kept).
 
-    Practice trials are not part of the design; aborted trials (experimenter stop, crash)
-    and trials without a known outcome say nothing about the mode. Timeouts and failures
-    are kept: they are results.
+    Damaged trials (a file that cannot be trusted, see ``analysis.load``) come first: their
+    numbers would be wrong. Practice trials are not part of the design; aborted trials
+    (experimenter stop, crash) and trials without a known outcome say nothing about the
+    mode. Timeouts and failures are kept: they are results.
     """
+    damage = row.get("damage")
+    if isinstance(damage, str) and damage:
+        return f"damaged ({damage})"
     if bool(row.get("practice")):
         return "practice"
     outcome = row.get("outcome")
@@ -82,9 +86,20 @@ def build_trial_table(study: StudyData, *, progress: bool = False) -> TrialTable
         iterator = tqdm(iterator, total=len(trials), unit="trial", desc="metrics", leave=False)
     for trial in iterator:
         row = trial._asdict()
-        samples = study.samples(row["trial_id"]) if row["samples"] != "missing" else None
+        samples = None
+        if not row["damage"] and row["samples"] != "missing":
+            try:
+                samples = study.samples(row["trial_id"])
+            except DamagedData as damage:  # found only when the data are read
+                row["damage"] = damage.kind
+                study.problems.append(
+                    Problem(row["dir"], damage.kind, f"trial {row['index']}: {damage}; left out")
+                )
         events = study.events_of(row["trial_id"]) if row["has_events"] else None
-        values = trial_metrics(samples, events, row["outcome"])
+        if row["damage"]:  # no number of a damaged trial is used, none is shown
+            values = trial_metrics(None, None, None)
+        else:
+            values = trial_metrics(samples, events, row["outcome"])
         row.update(values)
         row["excluded"] = exclusion_reason(pd.Series(row))
         rows.append(row)

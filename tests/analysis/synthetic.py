@@ -10,11 +10,16 @@ authority and event columns carry mode-dependent values.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import shutil
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from analysis.integrity import CHECKSUM_KEY, samples_sha256
 
 MODES = ("manual", "blending", "trajectory")
 # Mean completion time per mode (s); the fixture's "true" mode effect.
@@ -29,12 +34,59 @@ HANG = 1.5  # m, grapple below the tip
 
 @dataclass(frozen=True)
 class Damage:
-    """Which defects to plant in participant P01's session (see ``write_study``)."""
+    """Which defects to plant (see ``write_study``).
+
+    The first four are gaps a crash or an experimenter leaves, in participant P01's
+    session; analysis keeps those trials' rows and notes them. The others damage files
+    after they were written, each in its own trial of another participant (`SPOTS`):
+    analysis must list each as one problem and leave the trial (or, for a manifest, the
+    session) out of every number.
+    """
 
     no_trial_json: bool = False
     stream_only: bool = False
     aborted_without_samples: bool = False
     not_run: bool = False
+    truncated_parquet: bool = False
+    garbage_parquet: bool = False
+    garbage_stream: bool = False
+    binary_event_line: bool = False
+    non_object_event_line: bool = False
+    binary_trial_json: bool = False
+    non_object_trial_json: bool = False
+    unknown_outcome: bool = False
+    missing_t_column: bool = False
+    duplicated_rows: bool = False
+    flipped_bytes: bool = False
+    foreign_trial_json: bool = False
+    tlx_wrong_types: bool = False
+    malformed_manifest: bool = False
+    backup_copy: bool = False
+
+    @classmethod
+    def every_file_damage(cls) -> Damage:
+        return cls(**{name: True for name in SPOTS})
+
+
+# Where each file damage is planted: (participant, trial index); a trial index of 0 means
+# the session as a whole. Each trial is a measured one (index 1 is the practice trial).
+SPOTS: dict[str, tuple[str, int]] = {
+    "truncated_parquet": ("P02", 2),
+    "garbage_parquet": ("P02", 3),
+    "garbage_stream": ("P02", 4),
+    "binary_event_line": ("P02", 5),
+    "non_object_event_line": ("P02", 6),
+    "binary_trial_json": ("P03", 2),
+    "non_object_trial_json": ("P03", 3),
+    "unknown_outcome": ("P03", 4),
+    "missing_t_column": ("P03", 5),
+    "duplicated_rows": ("P04", 2),
+    "flipped_bytes": ("P04", 3),
+    "foreign_trial_json": ("P04", 4),
+    "tlx_wrong_types": ("P04", 0),
+    "malformed_manifest": ("P06", 0),
+    "backup_copy": ("P05", 0),
+}
 
 
 def min_jerk(tau: np.ndarray) -> np.ndarray:
@@ -172,6 +224,9 @@ def write_study(
                 "time_limit": 60.0,
                 "metrics": {"completion_time": duration},
             }
+            samples = trial_samples(duration, MODE_AUTHORITY[mode], swing_deg=2.0 * (pos))
+            if not aborted:
+                info["samples"] = len(samples)  # as the recorder states it at trial end
             if not (damage.no_trial_json and pid == "P01" and i == 2):
                 _write_json(tdir / "trial.json", info)
             events = trial_events(duration, n_collisions=pos - 1, takeovers=order.index(mode))
@@ -191,11 +246,10 @@ def write_study(
             )
             if aborted:
                 continue
-            samples = trial_samples(duration, MODE_AUTHORITY[mode], swing_deg=2.0 * (pos))
             if damage.stream_only and pid == "P01" and i == 4:
                 _write_stream(tdir / "samples.arrows", samples)
             else:
-                samples.to_parquet(tdir / "samples.parquet", index=False)
+                write_parquet(tdir / "samples.parquet", samples)
         _write_json(
             sdir / "session.json",
             {
@@ -233,7 +287,137 @@ def write_study(
                     "raw_tlx": round(sum(scales.values()) / 6, 2),
                 },
             )
+    _plant(study_dir, damage)
     return study_dir
+
+
+def write_parquet(path: Path, samples: pd.DataFrame, **options: object) -> None:
+    """Samples as the recorder writes them: the checksum in the key-value metadata."""
+    table = pa.Table.from_pandas(samples, preserve_index=False)
+    meta = {"schema": "1", CHECKSUM_KEY: samples_sha256(table)}
+    pq.write_table(table.replace_schema_metadata(meta), path, **options)
+
+
+def _plant(study_dir: Path, damage: Damage) -> None:
+    """Damage the written files as ``damage`` says, at `SPOTS`."""
+    for name in (f.name for f in fields(damage)):
+        if name in SPOTS and getattr(damage, name):
+            pid, index = SPOTS[name]
+            sdir = study_dir / pid / "s1"
+            _DAMAGES[name](sdir, sdir / f"trial-{index:03d}")
+
+
+def _truncated_parquet(sdir: Path, tdir: Path) -> None:
+    path = tdir / "samples.parquet"
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+def _garbage_parquet(sdir: Path, tdir: Path) -> None:
+    data = np.random.default_rng(1).integers(0, 256, 4000, dtype=np.uint8).tobytes()
+    (tdir / "samples.parquet").write_bytes(b"PAR1" + data + b"PAR1")
+
+
+def _garbage_stream(sdir: Path, tdir: Path) -> None:
+    (tdir / "samples.parquet").unlink()
+    (tdir / "samples.arrows").write_bytes(b"\xff\xff\xff\xff" + bytes(range(256)) * 8)
+
+
+def _insert_event_line(tdir: Path, line: bytes) -> None:
+    path = tdir / "events.jsonl"
+    lines = path.read_bytes().splitlines(keepends=True)
+    path.write_bytes(b"".join([*lines[:2], line + b"\n", *lines[2:]]))
+
+
+def _binary_event_line(sdir: Path, tdir: Path) -> None:
+    _insert_event_line(tdir, b"\x00\x9f\xfe binary \xc3\x28")
+
+
+def _non_object_event_line(sdir: Path, tdir: Path) -> None:
+    _insert_event_line(tdir, b'[1, "collision", 5.0]')
+
+
+def _binary_trial_json(sdir: Path, tdir: Path) -> None:
+    (tdir / "trial.json").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\xff")
+
+
+def _non_object_trial_json(sdir: Path, tdir: Path) -> None:
+    (tdir / "trial.json").write_text('["success", 12.5]', encoding="utf-8")
+
+
+def _edit_json(path: Path, **changes: object) -> None:
+    data = json.loads(path.read_text(encoding="utf-8"))
+    data.update(changes)
+    _write_json(path, data)
+
+
+def _unknown_outcome(sdir: Path, tdir: Path) -> None:
+    _edit_json(tdir / "trial.json", outcome="succeeded")
+
+
+def _missing_t_column(sdir: Path, tdir: Path) -> None:
+    path = tdir / "samples.parquet"
+    write_parquet(path, pd.read_parquet(path).drop(columns=["t"]))
+
+
+def _duplicated_rows(sdir: Path, tdir: Path) -> None:
+    # 2.5 × the rows, rewritten as a careless tool would: a fresh (valid) checksum
+    path = tdir / "samples.parquet"
+    s = pd.read_parquet(path)
+    write_parquet(path, pd.concat([s, s, s.iloc[: len(s) // 2]], ignore_index=True))
+
+
+def _flipped_bytes(sdir: Path, tdir: Path) -> None:
+    # Plain, uncompressed pages: a flipped byte inside tip_x's values decodes silently.
+    path = tdir / "samples.parquet"
+    write_parquet(path, pd.read_parquet(path), compression="none", use_dictionary=False)
+    meta = pq.ParquetFile(path).metadata.row_group(0)
+    column = next(
+        meta.column(i) for i in range(meta.num_columns) if meta.column(i).path_in_schema == "tip_x"
+    )
+    data = bytearray(path.read_bytes())
+    at = column.data_page_offset + column.total_compressed_size // 2
+    data[at] ^= 0x40
+    path.write_bytes(bytes(data))
+
+
+def _foreign_trial_json(sdir: Path, tdir: Path) -> None:
+    other = tdir.with_name(f"trial-{int(tdir.name[-3:]) + 1:03d}")
+    shutil.copyfile(other / "trial.json", tdir / "trial.json")
+
+
+def _tlx_wrong_types(sdir: Path, tdir: Path) -> None:
+    path = sdir / "tlx-1.json"
+    scales = json.loads(path.read_text(encoding="utf-8"))["scales"]
+    _edit_json(path, scales={**scales, "mental": "high"})
+
+
+def _malformed_manifest(sdir: Path, tdir: Path) -> None:
+    path = sdir / "session.json"
+    trials = json.loads(path.read_text(encoding="utf-8"))["trials"]
+    _edit_json(path, trials=[{**trials[0], "index": "one"}, *trials[1:]])
+
+
+def _backup_copy(sdir: Path, tdir: Path) -> None:
+    shutil.copytree(sdir, sdir.parent / "s1-backup")
+
+
+_DAMAGES = {
+    "truncated_parquet": _truncated_parquet,
+    "garbage_parquet": _garbage_parquet,
+    "garbage_stream": _garbage_stream,
+    "binary_event_line": _binary_event_line,
+    "non_object_event_line": _non_object_event_line,
+    "binary_trial_json": _binary_trial_json,
+    "non_object_trial_json": _non_object_trial_json,
+    "unknown_outcome": _unknown_outcome,
+    "missing_t_column": _missing_t_column,
+    "duplicated_rows": _duplicated_rows,
+    "flipped_bytes": _flipped_bytes,
+    "foreign_trial_json": _foreign_trial_json,
+    "tlx_wrong_types": _tlx_wrong_types,
+    "malformed_manifest": _malformed_manifest,
+    "backup_copy": _backup_copy,
+}
 
 
 def _write_stream(path: Path, samples: pd.DataFrame) -> None:
