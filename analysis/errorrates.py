@@ -110,6 +110,9 @@ def simulate_error_rates(
 ) -> ErrorRates:
     """False-positive rate and power of one metric's primary tests (see module doc).
 
+    Nine parameters on purpose: the metric's table, its model and its contrasts are what
+    one check needs (all from ``analysis.stats.compare_modes``), the rest are options.
+
     ``data`` is the metric's long table (``analysis.stats.analysis_values``) and ``fit``
     the model fitted to it.
     """

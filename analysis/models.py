@@ -91,7 +91,10 @@ def _t_rows(
     effect: str,
     exp: bool = False,
 ) -> pd.DataFrame:
-    """Contrast rows from estimates and SEs with a t(df) reference; ``exp`` for ratios."""
+    """Contrast rows from estimates and SEs with a t(df) reference; ``exp`` for ratios.
+
+    Seven parameters: the rows' parts, as every model produces them; a dataclass would
+    only rename them."""
     with np.errstate(invalid="ignore", divide="ignore"):
         t = est / se
     p = 2 * sps.t.sf(np.abs(t), df)

@@ -117,6 +117,21 @@ def plan_from_table(table: Mapping[str, Any] | None, *, modes: Sequence[str]) ->
         raise PlanError(
             "alpha", f"must be a number in (0, 0.5), got {_short(alpha)}", "alpha = 0.05"
         )
+    target, planned = _power_fields(table)
+    return AnalysisPlan(
+        primary=tuple(primary),
+        reference=reference,
+        contrasts=str(contrasts),
+        alpha=float(alpha),
+        target_power=target,
+        participants=planned,
+        declared=True,
+        modes=tuple(modes),
+    )
+
+
+def _power_fields(table: Mapping[str, Any]) -> tuple[float, int]:
+    """``target_power`` and the planned ``participants`` (0: not stated)."""
     target = table.get("target_power", 0.8)
     if isinstance(target, bool) or not isinstance(target, int | float) or not 0.5 <= target < 1:
         raise PlanError(
@@ -131,16 +146,7 @@ def plan_from_table(table: Mapping[str, Any] | None, *, modes: Sequence[str]) ->
             f"must be a whole number 0..10000, got {_short(planned)}",
             "participants = 24",
         )
-    return AnalysisPlan(
-        primary=tuple(primary),
-        reference=reference,
-        contrasts=str(contrasts),
-        alpha=float(alpha),
-        target_power=float(target),
-        participants=planned,
-        declared=True,
-        modes=tuple(modes),
-    )
+    return float(target), planned
 
 
 def modes_of_protocol(data: Mapping[str, Any]) -> list[str]:

@@ -173,7 +173,9 @@ def build_tasks(
     seed: int,
     effects: Sequence[str],
 ) -> tuple[list[PowerTask], list[str]]:
-    """The simulations to run for every primary metric fitted to the trials ``table``."""
+    """The simulations to run for every primary metric fitted to the trials ``table``.
+
+    Seven parameters: the command line's choices, passed through unchanged."""
     from analysis.stats import analysis_values, compare_modes
 
     tasks, notes = [], []

@@ -75,7 +75,7 @@ def write_power_report(
     simulated: bool,
 ) -> Path:
     """Write the files of the power analysis into ``out``; returns ``power.html``."""
-    from analysis.report import CSS, SIMULATED_BANNER, _table
+    from analysis.report_html import CSS, SIMULATED_BANNER, _table
 
     out.mkdir(parents=True, exist_ok=True)
     power.to_csv(out / "power.csv", index=False)

@@ -191,6 +191,19 @@ def analysis_values(table: pd.DataFrame, metric: Metric) -> pd.DataFrame:
     return data.loc[valid].reset_index(drop=True)
 
 
+def modes_and_pairs(
+    data: pd.DataFrame, modes: Sequence[str] | None, plan: AnalysisPlan
+) -> tuple[list[str], list[tuple[str, str]]]:
+    """The modes with data (the reference first) and the plan's contrasts among them;
+    every pair when the reference has no data."""
+    present = set(data[MODE])
+    modes = [m for m in (modes if modes is not None else dict.fromkeys(data[MODE])) if m in present]
+    if plan.reference not in modes:
+        return modes, list(itertools.combinations(modes, 2))
+    modes = [plan.reference, *(m for m in modes if m != plan.reference)]
+    return modes, plan.pairs(modes)
+
+
 def compare_modes(
     table: pd.DataFrame,
     metric: str | Metric,
@@ -213,16 +226,8 @@ def compare_modes(
     excluded = table["excluded"].fillna("") != "" if "excluded" in table else None
     kept = table.loc[~excluded] if excluded is not None else table
     data = analysis_values(kept, metric)
-    if modes is None:
-        modes = list(dict.fromkeys(data[MODE]))
-    present = set(data[MODE])
-    modes = [m for m in modes if m in present]
-    if plan.reference in modes:
-        modes = [plan.reference, *(m for m in modes if m != plan.reference)]
+    modes, pairs = modes_and_pairs(data, modes, plan)
     data = data.loc[data[MODE].isin(modes)].reset_index(drop=True)
-    pairs = [(a, b) for a, b in plan.pairs(modes) if a in present and b in present]
-    if plan.reference not in modes and len(modes) >= 2:
-        pairs = list(itertools.combinations(modes, 2))
 
     cmp = Comparison(
         metric=metric,
@@ -234,19 +239,7 @@ def compare_modes(
         n_missing=len(kept) - len(data),
         descriptives=_descriptives(data, kept, modes, metric),
     )
-    if metric.kind in ("time", "binary"):
-        success = (
-            kept.loc[kept[MODE].isin(modes)]
-            .groupby(MODE)["outcome"]
-            .apply(lambda o: bool((o == "success").any()))
-        )
-        cmp.no_success = [m for m in modes if not success.get(m, False)]
-        if cmp.no_success:
-            cmp.notes.append(f"no successful trial in {', '.join(cmp.no_success)}")
-    if cmp.n_missing:
-        cmp.notes.append(f"{cmp.n_missing} kept trial(s) have no value for {metric.name}")
-    if "operator" in kept:
-        cmp.by_group = _by_group(data, kept, modes)
+    _describe_outcomes(cmp, data, kept)
     if len(modes) < 2:
         cmp.notes.append("fewer than two modes have data: nothing to compare")
         return cmp
@@ -269,6 +262,23 @@ def compare_modes(
     wide = data.groupby([SUBJECT, MODE])["y"].mean().unstack(MODE).reindex(columns=modes)
     cmp.robustness = wilcoxon_pairs(wide, seed, pairs=pairs)
     return cmp
+
+
+def _describe_outcomes(cmp: Comparison, data: pd.DataFrame, kept: pd.DataFrame) -> None:
+    """Modes without a success, values missing, and the skill-group split, on ``cmp``."""
+    if cmp.metric.kind in ("time", "binary"):
+        success = (
+            kept.loc[kept[MODE].isin(cmp.modes)]
+            .groupby(MODE)["outcome"]
+            .apply(lambda o: bool((o == "success").any()))
+        )
+        cmp.no_success = [m for m in cmp.modes if not success.get(m, False)]
+        if cmp.no_success:
+            cmp.notes.append(f"no successful trial in {', '.join(cmp.no_success)}")
+    if cmp.n_missing:
+        cmp.notes.append(f"{cmp.n_missing} kept trial(s) have no value for {cmp.metric.name}")
+    if "operator" in kept:
+        cmp.by_group = _by_group(data, kept, cmp.modes)
 
 
 def _descriptives(

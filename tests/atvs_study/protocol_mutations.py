@@ -197,6 +197,7 @@ def valid_variants(draw: st.DrawFn, pilot: str) -> str:
     # one participant, one short trial: the run is the property's cost
     cond = draw(st.integers(0, len(tree["conditions"]) - 1))
     tree["conditions"] = [tree["conditions"][cond]]
+    tree.pop("analysis", None)  # its reference mode may be the condition just dropped
     tree["design"].update(practice_trials=0, measured_trials=1)
     tree["questionnaires"] = {"after_block": []}
     tree["task"]["time_limit"] = draw(st.floats(5.0, 15.0))
