@@ -24,7 +24,7 @@ import pytest
 from atvs_study.ui.hud import Palette
 from atvs_study.ui.window import SKY
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 SCRIPT = textwrap.dedent(
     """

@@ -13,7 +13,7 @@ from atvs_study.operators.base import NullOperator, Operator, OperatorInput, ope
 from atvs_study.operators.keyboard import KeyboardOperator
 from atvs_study.run_context import SessionCollaborators
 
-PACKAGE = Path(__file__).resolve().parents[2] / "atvs_study"
+PACKAGE = Path(__file__).resolve().parents[3] / "atvs_study"
 
 
 class Sticks(Operator):

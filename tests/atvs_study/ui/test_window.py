@@ -27,7 +27,7 @@ from tests.atvs_study.ui_fixtures import (  # noqa: F401
     loader_scene,
 )
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 LOADER_JOINTS = ("trolley", "hoist", "rotator", "claws")
 FORWARDER_JOINTS = ("slew", "boom", "arm", "telescope", "rotator")
 

@@ -94,7 +94,7 @@ def test_forwarder_pilot_guidance_does_not_push_away_from_the_bunk():
 
     from atvs_study.protocol import load_protocol
 
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[3]
     protocol = load_protocol(root / "protocols" / "pilot-forwarder.toml")
     (condition,) = [c for c in protocol.conditions if c.mode == "guidance"]
     system = make_system("forwarder830-v1")
