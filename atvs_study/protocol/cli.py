@@ -1,0 +1,29 @@
+"""``atvs validate``: the command-line check of a protocol file."""
+
+from __future__ import annotations
+
+import argparse
+
+from atvs_study.protocol.load import load_protocol
+from atvs_study.protocol.system_checks import check_against_system
+
+
+def cli_validate(args: argparse.Namespace) -> int:
+    """``atvs validate FILE``: check a protocol file, and against its system when it builds."""
+    protocol = load_protocol(args.protocol)
+    note = ""
+    try:
+        import sims
+
+        system = sims.make(protocol.system)
+    except Exception as exc:  # a simulator that does not build is not the protocol's fault
+        note = f" (regions and scenarios not checked: {protocol.system} did not build: {exc})"
+    else:
+        check_against_system(protocol, system)
+    n = len(protocol.conditions)
+    per = protocol.design.practice_trials + protocol.design.measured_trials
+    print(
+        f"{protocol.source}: ok — study {protocol.study.id}, {protocol.system}, {n} conditions, "
+        f"{n * per} trials per session, counterbalance {protocol.design.counterbalance}{note}"
+    )
+    return 0

@@ -1,0 +1,118 @@
+"""The typed protocol: frozen, keyword-only dataclasses, all a caller ever sees of a file."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from analysis.plan import AnalysisPlan
+from atvs_study.goal import TaskGoal
+from atvs_study.operators.joystick import JoystickMapping
+
+ParamValue = float | int | bool | str
+
+
+@dataclass(frozen=True, kw_only=True)
+class Study:
+    id: str
+    title: str
+    seed: int  # base of every participant's session seed (orders, trial seeds)
+    instructions: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rates:
+    """Control and physics rates in Hz; ``None`` means the system's default."""
+
+    control: float | None
+    physics: float | None
+    frame: float  # frames the window is offered per second (it may draw fewer)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskSpec:
+    """The goal plus the success criterion and time-out of every trial.
+
+    A log is delivered when its centre lies inside ``goal.target``, the grapple does not
+    hold it and it has moved slower than ``rest_speed`` for ``settle_time``; a trial
+    succeeds when ``goal.logs`` logs are delivered and times out at ``time_limit``.
+    """
+
+    goal: TaskGoal
+    time_limit: float
+    settle_time: float
+    rest_speed: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """A named starting situation; ``params`` set fields of the system's scenario type."""
+
+    name: str
+    params: tuple[tuple[str, Any], ...] = ()
+
+    def param_dict(self) -> dict[str, Any]:
+        return dict(self.params)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Design:
+    counterbalance: str  # one of counterbalance.KINDS
+    practice_trials: int  # per condition, before the measured ones
+    measured_trials: int  # per condition
+    order: tuple[str, ...]  # condition ids in base order (file order unless given)
+    seeds: tuple[int, ...]  # fixed scenario seeds cycled over repetitions; () = drawn
+
+
+@dataclass(frozen=True, kw_only=True)
+class Condition:
+    """One level of the independent variable: a mode with its resolved parameters."""
+
+    id: str
+    mode: str
+    label: str
+    instructions: str
+    params: tuple[tuple[str, ParamValue], ...]  # every parameter, defaults filled in
+    given: tuple[tuple[str, ParamValue], ...]  # what the file set explicitly
+
+    def param_dict(self) -> dict[str, ParamValue]:
+        return dict(self.params)
+
+
+@dataclass(frozen=True, kw_only=True)
+class InputMapping:
+    """The protocol's ``[input]``: the device mapping the operators read, plus set-up."""
+
+    layout: str  # "gamepad" or "two_sticks": the defaults the bindings start from
+    mapping: JoystickMapping  # device axes/buttons → logical AXES/BUTTONS, dead-zone
+    calibrate: bool  # run the stick check at session start (joysticks only)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Questionnaires:
+    after_block: tuple[str, ...]  # e.g. ("tlx",): given after each condition block
+
+
+@dataclass(frozen=True, kw_only=True)
+class Protocol:
+    source: Path  # the file as given
+    raw: bytes = field(repr=False)  # exactly the bytes that were validated and hashed
+    sha256: str
+    schema: int
+    study: Study
+    system: str
+    rates: Rates
+    task: TaskSpec
+    design: Design
+    scenarios: tuple[Scenario, ...]
+    conditions: tuple[Condition, ...]
+    input: InputMapping
+    questionnaires: Questionnaires
+    analysis: AnalysisPlan = field(default_factory=AnalysisPlan)
+
+    def condition(self, condition_id: str) -> Condition:
+        for c in self.conditions:
+            if c.id == condition_id:
+                return c
+        raise KeyError(condition_id)
