@@ -23,7 +23,7 @@ from atvs_study.protocol.sections import (
     _study,
     _task,
 )
-from atvs_study.protocol.table import _Table
+from atvs_study.protocol.table import _shown, _Table
 
 _TOP = (
     "schema",
@@ -68,7 +68,7 @@ def parse_protocol(raw: bytes, source: Path, *, registry: ModeRegistry | None = 
     if schema != SCHEMA:
         raise top.error(
             "schema",
-            f"this runner reads schema {SCHEMA}, the file says {schema}",
+            f"this runner reads schema {SCHEMA}, the file says {_shown(schema)}",
             f"set schema = {SCHEMA} and check the file against protocols/README.md",
         )
     system = top.table("system", ("name",), required=True).string("name")

@@ -8,7 +8,7 @@ from typing import Any
 from atvs_study.errors import UserError
 from atvs_study.protocol.model import Protocol, Scenario
 from atvs_study.protocol.sections import _check_rates
-from atvs_study.protocol.table import _closest, _kind, _shown, _Table
+from atvs_study.protocol.table import _closest, _kind, _shown, _Table, shown_key
 from sims.base import System
 
 
@@ -40,10 +40,14 @@ def scenario_object(
     fields = tuple(f.name for f in dataclasses.fields(default))
     for key in params:
         if key not in fields:
-            raise UserError(f"{where}.{key}", "unknown scenario parameter", _closest(key, fields))
+            raise UserError(
+                f"{where}.{shown_key(key)}", "unknown scenario parameter", _closest(key, fields)
+            )
         problem = _field_mismatch(getattr(default, key), params[key])
         if problem:
-            raise UserError(f"{where}.{key}", problem, "see the system's scenario fields")
+            raise UserError(
+                f"{where}.{shown_key(key)}", problem, "see the system's scenario fields"
+            )
     try:
         return dataclasses.replace(default, **{k: _as_field(v) for k, v in params.items()})
     except (TypeError, ValueError) as exc:

@@ -29,6 +29,11 @@ def _shown(value: Any) -> str:
 _MISSING: Any = object()
 
 
+def shown_key(key: str) -> str:
+    """A key as echoed in an error: a pasted 100 KB key is cut."""
+    return key if len(key) <= 60 else f"{key[:40]}…({len(key)} characters)"
+
+
 def _closest(key: str, known: tuple[str, ...]) -> str:
     close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
     if close:
@@ -51,8 +56,7 @@ class _Table:
     def where(self, key: str) -> str:
         if not key:
             return self.path or "(top level)"
-        if len(key) > 60:  # a key is echoed too: a pasted 100 KB key is cut
-            key = f"{key[:40]}…({len(key)} characters)"
+        key = shown_key(key)
         return f"{self.path}.{key}" if self.path else key
 
     def error(self, key: str, problem: str, fix: str = "") -> UserError:
