@@ -29,7 +29,10 @@ class Goal:
 
 
 def budget(results: Mapping[str, Any]) -> list[Goal]:
-    """The goals of the performance budget against the measured values."""
+    """The goals of the performance budget against the measured values.
+
+    Long (about 85 lines) on purpose: one goal after another, each read from the same
+    measurements, as the README's budget lists them."""
     goals: list[Goal] = []
     loops = results.get("loop", {})
     for name, rt, ratio in (("forwarder830-v1", 50.0, 1.5), ("loader2d-v1", 200.0, 2.0)):

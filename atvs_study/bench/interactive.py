@@ -130,7 +130,11 @@ def _env(**values: str) -> Iterator[None]:
 
 
 def bench_interactive(name: str, cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, Any]:
-    """One real-time trial on the participant path with the pygame window (dummy video)."""
+    """One real-time trial on the participant path with the pygame window (dummy video).
+
+    Long (about 80 lines) on purpose: one measurement recipe read top to bottom (the
+    probe's timing, the session, the numbers from its files and clocks), sharing their
+    locals; the runner call in the middle is the participant path itself."""
     import pandas as pd
 
     import sims

@@ -204,6 +204,8 @@ class CraneKinematics:
     can build the kinematics without a system.
     """
 
+    # Eight parameters: the thesis's model is the geometry, the joint vector and its limits
+    # (eq. 4.30, §5.2.2); the base pose, the IK weights and ε are keyword options.
     def __init__(
         self,
         geometry: CraneDimensions,

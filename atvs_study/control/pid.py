@@ -28,6 +28,8 @@ ArrayLike = float | np.ndarray
 class PID:
     """Differential PID for a vector of joints: ``update(reference, measurement) -> u``."""
 
+    # Seven parameters: the three gains, the period, the output clamp (the anti-windup of
+    # §4.2.5) and the derivative filter's N — the controller's own constants, no more.
     def __init__(
         self,
         kp: ArrayLike,

@@ -221,6 +221,10 @@ class Carrot:
     lookahead: float  # L
 
 
+# Eleven parameters: algorithm 3's inputs (path, point, speed profile, look-ahead law)
+# plus keyword-only state a caller carries between control steps (progress hint, search
+# window, direction, the path's precomputed segments); grouping them would hide which
+# step of the algorithm reads which.
 def follow_the_carrot(
     path: np.ndarray,
     p: np.ndarray,

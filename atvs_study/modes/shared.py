@@ -50,6 +50,9 @@ class SharedControl:
     SharedControl shows its whole composition in one call.
     """
 
+    # Nine keyword-only parameters on purpose: the arbiter is composed here from the mode,
+    # the machine's joints, the stick layout, the work cycle and the registry's flags, so a
+    # reader sees the whole composition in one call (see the class docstring).
     def __init__(
         self,
         *,
