@@ -56,10 +56,8 @@ def _fail(message: str) -> int:
 
 def print_plan(data_dir: Path, protocol: Path | None) -> int:
     """``--plan``: the declared analysis of the protocol (or of the data's protocol copy)."""
-    import tomllib
-
     from analysis.layout import PROTOCOL_COPY, SESSION_FILE
-    from analysis.plan import PlanError, describe, modes_of_protocol, plan_from_table
+    from analysis.plan import PlanError, describe, plan_of_protocol
 
     if protocol is None:
         if data_dir.is_file() and data_dir.suffix == ".toml":
@@ -70,16 +68,10 @@ def print_plan(data_dir: Path, protocol: Path | None) -> int:
             if protocol is None:
                 return _fail(f"{data_dir}: no protocol found; pass --protocol FILE")
     try:
-        raw = tomllib.loads(protocol.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        return _fail(f"{protocol}: cannot be read as a protocol ({exc})")
-    modes = modes_of_protocol(raw)
-    try:
-        plan = plan_from_table(raw.get("analysis"), modes=modes)
+        plan, study = plan_of_protocol(protocol)
     except PlanError as exc:
-        return _fail(f"{protocol}: {exc}")
-    study = raw.get("study", {}).get("id", "") if isinstance(raw.get("study"), dict) else ""
-    print(describe(plan, modes, study=str(study)))
+        return _fail(str(exc))
+    print(describe(plan, plan.modes, study=study))
     return 0
 
 

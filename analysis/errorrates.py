@@ -55,6 +55,17 @@ class ErrorRates:
         return self.interval(self.false_positive, self.n * self.contrasts)
 
 
+def primary_pvalues(
+    kind: str,
+    data: pd.DataFrame,
+    modes: Sequence[str],
+    pairs: Sequence[tuple[str, str]],
+    alpha: float,
+) -> np.ndarray:
+    """One simulated study analysed as ``atvs analyze`` would: its contrasts' p-values."""
+    return fit_model(kind, data, modes, pairs, alpha).contrasts["p"].to_numpy(float)
+
+
 def gaussian_draw(
     data: pd.DataFrame, fit: ModelFit, effects: dict[str, float], rng: np.random.Generator
 ) -> np.ndarray:
@@ -132,13 +143,13 @@ def simulate_error_rates(
         null = (
             data.assign(y=gaussian_draw(data, fit, {}, rng)) if gaussian else _permuted(data, rng)
         )
-        p = fit_model(metric.kind, null, modes, pairs, plan.alpha).contrasts["p"].to_numpy(float)
+        p = primary_pvalues(metric.kind, null, modes, pairs, plan.alpha)
         null_hits.append(p < plan.alpha)
         family_hits.append(bool(np.nanmin(holm(p, plan.alpha), initial=1.0) < plan.alpha))
         if gaussian:
             alt = data.assign(y=gaussian_draw(data, fit, effects, rng))
-            pa = fit_model(metric.kind, alt, modes, pairs, plan.alpha).contrasts["p"]
-            power_hits.append(holm(pa.to_numpy(float), plan.alpha) < plan.alpha)
+            pa = primary_pvalues(metric.kind, alt, modes, pairs, plan.alpha)
+            power_hits.append(holm(pa, plan.alpha) < plan.alpha)
     power = (
         {
             f"{b} − {a}": float(r)

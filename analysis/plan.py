@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import difflib
 import itertools
+import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from analysis.catalogue import ALL_METRICS, MODEL_SENTENCES
@@ -37,9 +39,11 @@ DEFAULT_REFERENCE = "manual"
 class PlanError(ValueError):
     """A bad value in ``[analysis]``: the field (``analysis.<key>``), the problem, the fix."""
 
-    def __init__(self, key: str, problem: str, fix: str) -> None:
-        self.field, self.problem, self.fix = f"analysis.{key}" if key else "analysis", problem, fix
-        super().__init__(f"{self.field}: {problem} — {fix}")
+    def __init__(self, key: str, problem: str, fix: str, *, file: Path | None = None) -> None:
+        self.key, self.problem, self.fix = key, problem, fix
+        self.field = f"analysis.{key}" if key else "analysis"
+        where = self.field if file is None else f"{file}: {self.field}" if key else str(file)
+        super().__init__(f"{where}: {problem} — {fix}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -147,6 +151,22 @@ def _power_fields(table: Mapping[str, Any]) -> tuple[float, int]:
             "participants = 24",
         )
     return float(target), planned
+
+
+def plan_of_protocol(path: Path) -> tuple[AnalysisPlan, str]:
+    """The plan and the study id of the protocol file at ``path``. A file that cannot be
+    read, or a bad ``[analysis]`` table, is a ``PlanError`` whose message names the file."""
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise PlanError("", f"cannot be read as a protocol ({exc})", "pass --protocol FILE",
+                        file=path) from None  # fmt: skip
+    try:
+        plan = plan_from_table(raw.get("analysis"), modes=modes_of_protocol(raw))
+    except PlanError as exc:
+        raise PlanError(exc.key, exc.problem, exc.fix, file=path) from None
+    study = raw.get("study")
+    return plan, str(study.get("id", "")) if isinstance(study, dict) else ""
 
 
 def modes_of_protocol(data: Mapping[str, Any]) -> list[str]:

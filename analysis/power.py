@@ -32,9 +32,9 @@ import numpy as np
 import pandas as pd
 
 from analysis.catalogue import METRICS, Metric
-from analysis.errorrates import fixed_part, gaussian_draw
+from analysis.errorrates import fixed_part, gaussian_draw, primary_pvalues
 from analysis.load import DataError
-from analysis.models import MODE, ORDER, REPETITION, SUBJECT, ModelFit, fit_model
+from analysis.models import MODE, ORDER, REPETITION, SUBJECT, ModelFit
 from analysis.plan import AnalysisPlan
 from analysis.stats import holm
 
@@ -78,8 +78,8 @@ def run_task(task: PowerTask) -> np.ndarray:
             np.random.SeedSequence([task.seed, *code, task.participants, k])
         )
         data = design.assign(y=gaussian_draw(design, task.fit, task.effects, rng))
-        p = fit_model(task.metric.kind, data, task.modes, task.pairs, task.alpha)
-        out[k] = holm(p.contrasts["p"].to_numpy(float), task.alpha) < task.alpha
+        p = primary_pvalues(task.metric.kind, data, task.modes, task.pairs, task.alpha)
+        out[k] = holm(p, task.alpha) < task.alpha
     return out
 
 
@@ -176,7 +176,7 @@ def build_tasks(
     """The simulations to run for every primary metric fitted to the trials ``table``.
 
     Seven parameters: the command line's choices, passed through unchanged."""
-    from analysis.stats import analysis_values, compare_modes
+    from analysis.stats import compare_modes
 
     tasks, notes = [], []
     alpha = plan.alpha / len(plan.primary)
@@ -189,9 +189,7 @@ def build_tasks(
         if cmp.fit is None or "Intercept" not in cmp.fit.baseline:
             notes.append(f"{name}: no model could be fitted to the data ({'; '.join(cmp.notes)})")
             continue
-        kept = table.loc[table["excluded"].fillna("") == ""]
-        values = analysis_values(kept, metric)
-        values = values.loc[values[MODE].isin(cmp.modes)].reset_index(drop=True)
+        values = cmp.data
         design = values[
             [SUBJECT, MODE, ORDER, REPETITION, *(["limit"] if "limit" in values else [])]
         ]

@@ -12,7 +12,6 @@ run every page and every table says the participants are simulated.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,11 +23,10 @@ from analysis.catalogue import METRICS, RAW_TLX
 from analysis.errorrates import ErrorRates, simulate_error_rates
 from analysis.layout import PROTOCOL_COPY
 from analysis.load import DataError, StudyData, load_study
-from analysis.plan import AnalysisPlan, PlanError, modes_of_protocol, plan_from_table
+from analysis.plan import AnalysisPlan, PlanError, plan_from_table, plan_of_protocol
 from analysis.report_html import render_html, slug
 from analysis.stats import (
     Comparison,
-    analysis_values,
     compare_modes,
     contrast_table,
     order_balance,
@@ -83,15 +81,9 @@ def study_plan(data: StudyData, study: str, protocol: Path | None = None) -> Ana
             None, modes=mode_order(data.trials.loc[data.trials["study"] == study])
         )
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise DataError(
-            f"{path}: cannot be read as a protocol ({exc}); pass --protocol FILE"
-        ) from None
-    try:
-        return plan_from_table(raw.get("analysis"), modes=modes_of_protocol(raw))
+        return plan_of_protocol(path)[0]
     except PlanError as exc:
-        raise DataError(f"{path}: {exc}") from None
+        raise DataError(str(exc)) from None
 
 
 def analyse(
@@ -128,17 +120,9 @@ def analyse(
         if error_rate_sims:
             for cmp in every:
                 if cmp.metric.name in plan.primary and cmp.fit is not None:
-                    source = tlx_table if cmp is tlx else table
-                    kept = (
-                        source.loc[source["excluded"].fillna("") == ""]
-                        if "excluded" in source
-                        else source
-                    )
-                    values = analysis_values(kept, cmp.metric)
-                    values = values.loc[values["mode"].isin(cmp.modes)].reset_index(drop=True)
                     rates.append(
                         simulate_error_rates(
-                            values, cmp.metric, cmp.modes, cmp.pairs, plan, cmp.fit,
+                            cmp.data, cmp.metric, cmp.modes, cmp.pairs, plan, cmp.fit,
                             n=error_rate_sims, seed=seed, progress=progress,
                         )
                     )  # fmt: skip
@@ -165,14 +149,13 @@ def _figures(
     are drawn from, each a different table)."""
     base = out_dir / PLOTS / slug(study)
     figs: dict[str, Path] = {}
-    kept = table.loc[table["excluded"] == ""]
     for cmp in comparisons:
         name, unit = cmp.metric.name, cmp.metric.unit
         if not cmp.modes:
             continue
         path = base / f"mode-{name}.png"
         if cmp.metric.kind == "time":
-            values = analysis_values(kept, cmp.metric)
+            values = cmp.data
             limit = float(np.nanmax(values["limit"])) if len(values) else float("nan")
             figs[name] = plots.completion_curves(values, cmp.modes, limit, path)
         elif cmp.metric.kind in ("binary", "count") and cmp.fit is not None:

@@ -61,6 +61,7 @@ class Comparison:
     n_excluded: int
     n_missing: int
     descriptives: pd.DataFrame
+    data: pd.DataFrame  # the long table the model read (``analysis_values``, modes kept)
     fit: ModelFit | None = None
     robustness: pd.DataFrame | None = None
     cox: pd.DataFrame | None = None
@@ -238,6 +239,7 @@ def compare_modes(
         n_excluded=int(excluded.sum()) if excluded is not None else 0,
         n_missing=len(kept) - len(data),
         descriptives=_descriptives(data, kept, modes, metric),
+        data=data,
     )
     _describe_outcomes(cmp, data, kept)
     if len(modes) < 2:
