@@ -37,7 +37,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from atvs_study.control.tip import TipKinematics
 from sims.base import JointSpec
@@ -123,6 +123,10 @@ class PathTiming:
     v_cap: np.ndarray
     accel: float
     jerk: float
+    # the slower stretches ahead are braked for with the present acceleration and the
+    # stop at the end in view (`_binding`); False: as the timing was before (up to
+    # cycle_version 3)
+    end_aware: bool = False
 
     @property
     def total(self) -> float:
@@ -149,17 +153,27 @@ class PathTiming:
         the fourth value is the speed after ``dt``."""
         scale = max(scale, 0.0)
         cap = max(self.cap(s) * scale, 1e-3)
-        target, v_target = max(self.total, s), 0.0
-        ahead = self._binding(s, v, scale)
+        target, v_target, a_target, brake = max(self.total, s), 0.0, 0.0, False
+        ahead = self._binding(s, v, scale, a)
         if ahead is not None:
-            target, v_target = ahead
+            target, v_target, a_target, brake = ahead
         inp = InputParameter(1)
         inp.current_position = [s]
         inp.current_velocity = [max(v, 0.0)]
         inp.current_acceleration = [a]
-        inp.target_position = [target]
         inp.target_velocity = [v_target]
-        inp.max_velocity = [max(cap, v_target)]
+        v_max = max(cap, v_target)
+        if brake:
+            # no room left to reach the stretch at its speed: brake for it now, at the
+            # limits (a position target there would plan past it and back)
+            inp.control_interface = ControlInterface.Velocity
+        else:
+            inp.target_position = [target]
+        if a_target != 0.0:
+            inp.target_acceleration = [a_target]
+            # a target passed braking is reached from the faster speed where it began to
+            v_max = max(cap, v_target + a_target * a_target / (2.0 * self.jerk) + 1e-9)
+        inp.max_velocity = [v_max]
         inp.max_acceleration = [self.accel]
         inp.max_jerk = [self.jerk]
         traj = Trajectory(1)
@@ -167,7 +181,9 @@ class PathTiming:
         if res not in (Result.Working, Result.Finished):
             return s, 0.0, 0.0, 0.0
         if traj.duration <= dt:  # there: at rest on the target (the end or a slow stretch)
-            return target, v_target, 0.0, v_target
+            if brake:
+                return s + v_target * dt, v_target, 0.0, v_target
+            return target, v_target, a_target, v_target
         pos, vel, acc = traj.at_time(dt)
         led = float(vel[0])
         if lead > 0:
@@ -177,29 +193,134 @@ class PathTiming:
                 led = float(traj.at_time(dt + lead)[1][0])
         return float(pos[0]), float(vel[0]), float(acc[0]), led
 
-    def _binding(self, s: float, v: float, scale: float) -> tuple[float, float] | None:
+    def _binding(
+        self, s: float, v: float, scale: float, acc: float = 0.0
+    ) -> tuple[float, float, float, bool] | None:
         """The slower stretch ahead that the generator must start braking for now:
-        ``(position, speed)`` of the sample with the least room left to brake to its cap
-        (jerk-limited, from ``v``), when that room is under a metre of travel, else
-        None. Aiming ruckig at it makes it arrive there at that speed; a cap that only
-        bounds the speed where the tip already is would be met late, the jerk limit
-        taking seconds to build the braking."""
+        ``(position, speed, acceleration)`` of the sample with the least room left to
+        brake to its cap (jerk-limited, from ``v``), when that room is under a metre of
+        travel, else None. Aiming ruckig at it makes it arrive there at that speed; a cap
+        that only bounds the speed where the tip already is would be met late, the jerk
+        limit taking seconds to build the braking. ``end_aware`` (the timing's flag):
+        the room counts the acceleration ``acc`` the generator has to take back first
+        (without it a generator still speeding up found a corner too late and went
+        through it half as fast again as its cap), stretches the stop at the end keeps
+        to anyway are passed over, and a stretch is aimed at with the braking the stop
+        after it needs (`stop_acceleration`)."""
         k0 = int(np.searchsorted(self.s, s, side="right"))
         if k0 >= len(self.s) - 1:
             return None
         vk = self.v_cap[k0:-1] * scale
+        a, j = self.accel, self.jerk
+        before = 0.0  # travel before the braking can begin
+        if self.end_aware and acc > 0:
+            # still speeding up: the acceleration has to come down to zero first (at the
+            # jerk limit), which takes a speed and a distance of its own
+            t0 = acc / j
+            before = v * t0 + 0.5 * acc * t0 * t0 - j * t0**3 / 6.0
+            v = v + 0.5 * acc * t0
         slower = vk < v - 1e-6
+        if self.end_aware:
+            # a stretch no stop at the end can pass faster than its cap is not one to
+            # brake for: the stop at the end (ruckig's own target) keeps to it anyway
+            slower &= vk < latest_stop_speed(self.total - self.s[k0:-1], a, j)
         if not slower.any():
             return None
         dv = np.maximum(v - vk, 0.0)
-        a, j = self.accel, self.jerk
-        t = np.where(dv >= a * a / j, dv / a + a / j, 2.0 * np.sqrt(dv / j))
-        room = (self.s[k0:-1] - s) - 0.5 * (v + vk) * t
+        if self.end_aware and acc < 0:
+            # already braking: the room the braking under way still needs (`brake_to`)
+            room = (self.s[k0:-1] - s) - brake_to(v, acc, vk, a, j)
+        else:
+            t = np.where(dv >= a * a / j, dv / a + a / j, 2.0 * np.sqrt(dv / j))
+            room = (self.s[k0:-1] - s) - before - 0.5 * (v + vk) * t
         room = np.where(slower, room, np.inf)
         k = int(np.argmin(room))
         if room[k] > 1.0:
             return None
-        return float(self.s[k0 + k]), float(vk[k])
+        at, vt = float(self.s[k0 + k]), float(vk[k])
+        # end_aware: pass the stretch already braking as hard as the stop at the end
+        # after it needs (reaching it at rest acceleration, too fast to stop in the
+        # metres left, the generator braked to a crawl and crept to the end)
+        if not self.end_aware:
+            return at, vt, 0.0, False
+        return at, vt, stop_acceleration(vt, self.total - at, a, j), bool(room[k] < 0.0)
+
+
+def latest_stop_speed(d: np.ndarray, a: float, j: float) -> np.ndarray:
+    """The fastest a jerk-limited (``j``), acceleration-limited (``a``) move can go ``d``
+    metres before the point where it comes to rest: braking at the limits until the end
+    (the stop run backwards from rest: jerk ``j`` until ``a``, then ``a``). No stop at
+    the end passes that point faster."""
+    d = np.maximum(np.asarray(d, dtype=float), 0.0)
+    d1 = a**3 / (6.0 * j * j)  # where the backward run reaches the acceleration limit
+    v1 = a * a / (2.0 * j)
+    jerk_only = 0.5 * j * np.cbrt(6.0 * d / j) ** 2
+    with_accel = np.sqrt(v1 * v1 + 2.0 * a * np.maximum(d - d1, 0.0))
+    return np.where(d <= d1, jerk_only, with_accel)
+
+
+def stop_distance(v: float, a0: float, a: float, j: float) -> float:
+    """Metres the quickest jerk-limited stop from speed ``v`` ≥ 0 and acceleration
+    ``a0`` (−a ≤ a0 ≤ 0, with v ≥ a0²/2j so it can come to rest) takes: the braking
+    deepens at jerk ``j`` to a peak p (at most ``a``), holds it, and eases off to rest."""
+    b = -a0
+    p = math.sqrt(max(j * v + 0.5 * b * b, b * b))
+    t2 = 0.0
+    if p > a:
+        p = a
+        t2 = max((v - (2.0 * a * a - b * b) / (2.0 * j)) / a, 0.0)
+    t1 = (p - b) / j
+    d = v * t1 - 0.5 * b * t1 * t1 - j * t1**3 / 6.0
+    v1 = v - b * t1 - 0.5 * j * t1 * t1
+    d += v1 * t2 - 0.5 * p * t2 * t2
+    v2 = v1 - p * t2
+    t3 = p / j
+    return d + v2 * t3 - 0.5 * p * t3 * t3 + j * t3**3 / 6.0
+
+
+def brake_to(v: float, a0: float, vk: np.ndarray, a: float, j: float) -> np.ndarray:
+    """Metres the quickest jerk-limited braking from speed ``v`` and acceleration
+    ``a0`` ≤ 0 down to each speed of ``vk`` (< v) takes, ending at zero acceleration:
+    `stop_distance` of the speed to lose, seen from a frame moving at ``vk``, plus that
+    frame's travel. Where easing off the braking at once already loses more speed than
+    that, the easing off itself."""
+    vk = np.asarray(vk, dtype=float)
+    b = -a0
+    dv = np.maximum(v - vk, 0.0)
+    ease = 0.5 * b * b / j  # speed lost easing the braking off at once
+    p = np.sqrt(np.maximum(j * dv + 0.5 * b * b, b * b))
+    held = p > a
+    p = np.where(held, a, p)
+    t2 = np.where(held, np.maximum((dv - (2.0 * a * a - b * b) / (2.0 * j)) / a, 0.0), 0.0)
+    t1 = (p - b) / j
+    t3 = p / j
+    d = dv * t1 - 0.5 * b * t1 * t1 - j * t1**3 / 6.0
+    v1 = dv - b * t1 - 0.5 * j * t1 * t1
+    d = d + v1 * t2 - 0.5 * p * t2 * t2
+    v2 = v1 - p * t2
+    d = d + v2 * t3 - 0.5 * p * t3 * t3 + j * t3**3 / 6.0
+    braking = d + vk * (t1 + t2 + t3)
+    t_ease = b / j
+    easing = v * t_ease - 0.5 * b * t_ease * t_ease + j * t_ease**3 / 6.0
+    return np.where(dv > ease, braking, easing)
+
+
+def stop_acceleration(v: float, d: float, a: float, j: float) -> float:
+    """The acceleration (≤ 0) to pass a point at speed ``v`` with, so that the quickest
+    stop from there (`stop_distance`) comes to rest ``d`` metres on: 0 where a stop from
+    zero acceleration fits, the hardest braking the stop allows where none fits."""
+    if v <= 0 or stop_distance(v, 0.0, a, j) <= d:
+        return 0.0
+    lo, hi = 0.0, min(a, math.sqrt(2.0 * j * v))  # braking b = −acceleration
+    if stop_distance(v, -hi, a, j) >= d:
+        return -hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if stop_distance(v, -mid, a, j) > d:
+            lo = mid
+        else:
+            hi = mid
+    return -hi
 
 
 # ruckig's 1-DoF time-optimal generator; every call is given the whole state and asks
@@ -253,6 +374,7 @@ def time_path(
     swing: float,
     tip: np.ndarray | None = None,
     window: float = 0.3,
+    end_aware: bool = False,
 ) -> PathTiming:
     """`PathTiming` of the joint path ``(s, q)`` under ``limits`` (TIP joints), the
     tip's own caps ``tip_speed`` (m/s) and ``tip_accel`` (m/s²), and the jerk that ramps
@@ -285,7 +407,7 @@ def time_path(
             kappa = np.linalg.norm(p2, axis=1)
             v = np.minimum(v, np.sqrt(np.where(kappa > 1e-9, tip_accel / kappa, np.inf)))
     v = np.minimum(v, tip_speed)
-    return PathTiming(s=s, v_cap=v, accel=accel, jerk=jerk)
+    return PathTiming(s=s, v_cap=v, accel=accel, jerk=jerk, end_aware=end_aware)
 
 
 def straight_joint_path(

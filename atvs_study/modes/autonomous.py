@@ -11,7 +11,7 @@ sticks are ignored; the operator can only ``start``, ``interrupt`` and resume wi
 the machine holds still.
 
 ``cycle_version`` (every automated mode; issue 24, "automation worth comparing
-against") is 3 by default. Version 2: a leg lifts off vertically only with a log held or the open
+against") is 4 by default. Version 2: a leg lifts off vertically only with a log held or the open
 claws within the planner's approach height of what lies below them — the first leg of a
 trial starts with the grapple hanging in the air, and its vertical half metre was a
 corner the jerk-limited timing stopped for (0.66 s of the forwarder's cycle) — and the
@@ -22,11 +22,18 @@ tracker drives the tip no faster than the approach's linear loop. (The generator
 re-started every period from the tip's progress, can find too little room left to
 stop in; its speed then took a second to come down while it drove the tip back and
 forth across the end point, which set the grapple swinging: the forwarder's residual
-swing at the release went from 1.5° to 0.2°.) Version 3 (the default) also commands
+swing at the release went from 1.5° to 0.2°.) Version 3 also commands
 the timed speed the TIP joints' actuator lag ahead (`atvs_study.control.timing.
 actuator_lag`: a hydraulic drive's dead time + spool lag, 0.12–0.16 s on the pilot's
 forwarder; none on the direct motors, where version 3 runs as 2): without it the tip
-ran 0.15–0.17 s behind the timed profile, 0.2–0.3 m at speed. Version 1 is the cycle
+ran 0.15–0.17 s behind the timed profile, 0.2–0.3 m at speed. Version 4 (the
+default) also keeps the timing to its speed caps where the path slows
+(`PathTiming.end_aware`): the generator's room to brake for a slower stretch left out
+the acceleration under way, and it went through the forwarder's slow corners at up to
+1.6× their cap and the loader's hoist-limited middle at 1.5× (a speed limit); and a
+slow stretch just before the end is passed already braking as the stop after it needs,
+instead of reached at zero acceleration too fast to stop and crept out of (the
+forwarder's first leg: 2 s). Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.
 """

@@ -180,11 +180,13 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=3,
+        default=4,
         minimum=1,
-        maximum=3,
+        maximum=4,
         recorded=1,
-        doc="3: as 2, and the timed speed is commanded the TIP joints' actuator lag "
+        doc="4: as 3, and the timing keeps to its speed caps where the path slows "
+        "(the braking for a slower stretch counts the acceleration under way and the "
+        "stop at the end); 3: as 2, and the timed speed is commanded the TIP joints' actuator lag "
         "ahead (a hydraulic drive's dead time + spool lag; none on the direct motors, "
         "where 3 runs as 2), so the tip moves on the timed profile instead of behind "
         "it; 2: a leg lifts off vertically only with a log held or the claws near what "

@@ -94,6 +94,9 @@ class TaskConfig:
     # the timed speed is commanded the TIP actuators' lag ahead (`_lead_time`), and a
     # timed leg is at rest once that commanded speed is; False: cycle_version 1 and 2
     lag_lead: bool = True
+    # the timing brakes for slower stretches with the present acceleration and the stop
+    # at the end in view (`PathTiming.end_aware`); False: cycle_version 1 to 3
+    end_aware: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -451,6 +454,7 @@ class WorkCycle:
             tip_accel=cfg.tip_accel,
             swing=swing_period(hang),
             tip=p,
+            end_aware=cfg.end_aware,
         )
 
     def _lead_time(self) -> float:
@@ -502,6 +506,7 @@ class WorkCycle:
             tip_accel=cfg.tip_accel,
             swing=swing_period(hang),
             tip=p,
+            end_aware=cfg.end_aware,
         )
         return max(joint, generator_time(timing, dt))
 

@@ -288,10 +288,13 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
     assert line.startswith("loader2d-v1") and f"{r['ratio']:.2f}" in line
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 24: with the timing keeping its speed caps (cycle_version 4) the "
+    "hydraulic forwarder's cycle is 31.85 s against a bound of 24.34 s (1.31x; the bound "
+    "is the same generator's, faster now on the obstacle-free move), swing 2.3 deg",
+)
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
-    """Issue 24 on the hydraulic actuators the pilot uses: within 1.3x its lower bound
-    once the timed speed is commanded the actuators' lag ahead (cycle_version 3:
-    32.01 s against 24.65 s, 1.298x; version 2: 32.53 s, 1.320x)."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
@@ -305,13 +308,27 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
     assert r["completed"] and r["ratio"] <= automation.GOAL_RATIO
 
 
-def test_the_forwarders_cycle_on_the_direct_motors_meets_the_goal_and_version_1_stays(
-    monkeypatch,
-):
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 24: with the timing keeping its speed caps (cycle_version 4) the direct "
+    "motors' cycle is 31.80 s against a bound of 24.17 s (1.32x); the 1.29x of version 3 "
+    "came from a generator that went through slow corners at up to 1.6x their cap",
+)
+def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
+    import sims
+    from atvs_study.bench import automation
+    from atvs_study.bench.config import Progress
+
+    system = sims.make("forwarder830-v1")
+    r = automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
+    assert r["completed"] and r["ratio"] <= automation.GOAL_RATIO
+
+
+def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(monkeypatch):
     """Issue 24: on the direct motors (eqs. 5.5/5.6) the forwarder's autonomous cycle is
-    within 1.3× its lower bound, with less residual swing at the release than the cycle
-    before (``cycle_version = 1``), which still runs as it did (32.67 s, the bench before
-    the change). The pilot's hydraulic forwarder meets it too (above)."""
+    shorter, with less residual swing at the release, than the cycle before
+    (``cycle_version = 1``), which still runs as it did (32.67 s, the bench before the
+    change)."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
@@ -321,8 +338,7 @@ def test_the_forwarders_cycle_on_the_direct_motors_meets_the_goal_and_version_1_
         return automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
 
     r = run()
-    assert r["completed"] and r["mode_params"]["cycle_version"] == 3
-    assert r["ratio"] <= automation.GOAL_RATIO
+    assert r["completed"] and r["mode_params"]["cycle_version"] == 4
     pilot_condition = automation.condition
 
     def version_1(pilot, name):

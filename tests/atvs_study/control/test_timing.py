@@ -13,6 +13,7 @@ from scipy.interpolate import CubicSpline
 from atvs_study.control.planner import Carried, Planner
 from atvs_study.control.timing import (
     MotionLimits,
+    PathTiming,
     actuator_lag,
     generator_time,
     joint_path,
@@ -20,6 +21,7 @@ from atvs_study.control.timing import (
     motion_limits,
     rest_to_rest_time,
     smoothed,
+    stop_distance,
     swing_period,
     time_path,
 )
@@ -237,3 +239,37 @@ def test_the_joint_path_is_the_per_sample_ik_walk(name):
     tips = kin.tips(q)
     assert np.linalg.norm(tips[1:] - p[1:], axis=1).max() < 0.02
     np.testing.assert_allclose(tips, [kin.tip(row) for row in q], rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("accel", "jerk"), [(0.8, 0.6), (0.8, 0.349), (1.0, 1.0)])
+def test_the_generator_keeps_a_cap_it_speeds_up_toward(accel, jerk):
+    """The caps of the loader's straight joint-space move (the trolley's and hoist's
+    speed limits: 1.0 m/s at the ends, 0.6 m/s in the middle). Speeding up toward the
+    slower middle, the generator of cycle_version ≤ 3 found it too late (its room to
+    brake left out the acceleration under way) and went through it at up to 1.5× the
+    cap; the ``end_aware`` generator keeps it (to 3 % between these coarse samples)."""
+    caps = np.array([1.0, 0.86, 0.67, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.67, 0.86, 1.0])
+    s = np.linspace(0.0, 2.175, len(caps))
+
+    def worst(end_aware: bool) -> float:
+        timing = PathTiming(s=s, v_cap=caps, accel=accel, jerk=jerk, end_aware=end_aware)
+        sp, v, _ = run_generator(timing).T
+        assert sp[-1] == pytest.approx(timing.total) and v[-1] == 0.0
+        return float(np.max(v / np.interp(sp, s, caps)))
+
+    assert worst(True) <= 1.03
+    assert worst(False) > 1.2
+
+
+@pytest.mark.parametrize(("v", "a0"), [(1.5, 0.0), (0.6, -0.3), (1.2, -0.8), (2.0, -0.5)])
+def test_the_stop_distance_is_ruckigs(v, a0):
+    from ruckig import ControlInterface, InputParameter, Ruckig, Trajectory
+
+    inp = InputParameter(1)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_velocity, inp.current_acceleration = [v], [a0]
+    inp.target_velocity = [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0], [0.8], [0.349]
+    traj = Trajectory(1)
+    Ruckig(1).calculate(inp, traj)
+    assert stop_distance(v, a0, 0.8, 0.349) == pytest.approx(traj.at_time(traj.duration)[0][0])

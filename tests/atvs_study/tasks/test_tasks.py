@@ -275,7 +275,7 @@ def test_progress_follows_the_tip_continuously_after_a_push():
     assert min(lag) < 0.02  # and the progress catches up with it
 
 
-@pytest.mark.parametrize("version", [1, 2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3, 4])
 def test_a_leg_lifts_off_only_from_near_what_lies_below(version):
     """Issue 24: the forwarder's first leg starts with the grapple hanging in the air
     (cycle_version 2: no vertical lift-off, the slew begins at once); with a log held, or
