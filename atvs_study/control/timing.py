@@ -441,6 +441,50 @@ def generator_time(timing: PathTiming, dt: float, *, limit: float = 600.0) -> fl
     return math.inf
 
 
+def path_lower_bound(timing: PathTiming) -> float:
+    """Seconds of the time-optimal rest-to-rest motion along ``timing``'s path under its
+    speed caps and its path acceleration limit, the jerk limit dropped: a true lower
+    bound of every jerk-limited timing that keeps those caps (`generator_time` among
+    them), where `generator_time` itself, an online heuristic, is none.
+
+    The classical two passes over the samples: the speed at sample k can be no more than
+    its cap, nor more than what accelerating from the previous sample (forward) or
+    braking to the next (backward) at ``timing.accel`` allows (``v²`` changes by at most
+    ``2a·ds``). Between two samples the speed is under both parabolas through them and
+    under the larger of their caps (the interpolated cap lies below it); the time of
+    that envelope, accelerate–cruise–brake per segment, is the bound (exact for a
+    constant cap: the trapezoid).
+
+    The jerk stays out on purpose: the tip as the tracker drives it does not keep the
+    generator's swing-period jerk (the final approach's linear loop, the arrival
+    tolerance), and a bound that counted it, e.g. the seven-phase rest-to-rest time of
+    the whole length at its fastest cap, came out above the loader's executed first leg
+    (4.38 s against 4.20 s)."""
+    s = np.asarray(timing.s, dtype=float)
+    n = len(s)
+    if n < 2 or timing.total <= 0:
+        return 0.0
+    a = float(timing.accel)
+    c2 = np.asarray(timing.v_cap, dtype=float) ** 2
+    ds = np.diff(s)
+    u = c2.copy()  # v² at the samples
+    u[0] = u[-1] = 0.0  # from rest, to rest
+    for k in range(1, n):
+        u[k] = min(u[k], u[k - 1] + 2.0 * a * ds[k - 1])
+    for k in range(n - 2, -1, -1):
+        u[k] = min(u[k], u[k + 1] + 2.0 * a * ds[k])
+    u0, u1 = u[:-1], u[1:]
+    v0, v1 = np.sqrt(u0), np.sqrt(u1)
+    cap = np.sqrt(np.maximum(c2[:-1], c2[1:]))
+    peak = 0.5 * (u0 + u1 + 2.0 * a * ds)  # v² where the two parabolas meet
+    cruising = peak > cap * cap
+    vp = np.where(cruising, cap, np.sqrt(peak))
+    d_cruise = np.where(cruising, ds - (2.0 * cap * cap - u0 - u1) / (2.0 * a), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cruise = np.where(d_cruise > 0, d_cruise / vp, 0.0)
+    return float(np.sum((2.0 * vp - v0 - v1) / a + cruise))
+
+
 def lower_bound(q0: np.ndarray, q1: np.ndarray, limits: MotionLimits) -> float:
     """Seconds of the time-optimal rest-to-rest move q0 → q1 under ``limits`` (every
     joint within its speed, acceleration and jerk; obstacles ignored)."""

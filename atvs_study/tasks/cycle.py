@@ -41,10 +41,10 @@ from atvs_study.control.timing import (
     MotionLimits,
     PathTiming,
     actuator_lag,
-    generator_time,
     joint_path,
     lower_bound,
     motion_limits,
+    path_lower_bound,
     straight_joint_path,
     swing_period,
     time_path,
@@ -130,7 +130,6 @@ class WorkCycle:
             [self._tip, spec.indices(JointRole.ROTATOR), spec.indices(JointRole.CLAW)]
         )
         self._entered_q: np.ndarray | None = None
-        self._dt = 0.0  # the control period, as last seen by `update`
         self.scene = scene
         self.goal = goal
         self.config = config or TaskConfig()
@@ -212,8 +211,6 @@ class WorkCycle:
 
     def update(self, obs: Observation, t: float) -> tuple[Event, ...]:
         dt = 0.0 if self._t_prev is None else max(t - self._t_prev, 0.0)
-        if dt > 0:
-            self._dt = dt
         speed = 0.0
         if self._tip_prev is not None and dt > 0:
             speed = vnorm(obs.tip - self._tip_prev) / dt
@@ -373,7 +370,7 @@ class WorkCycle:
         began, self._entered_q = self._entered_q, obs.q[self._bound_joints].copy()
         if resumed or began is None or self._state not in (*LEGS, "grab", "release"):
             return []
-        value = self.bound(began, self._entered_q, obs, self._dt)
+        value = self.bound(began, self._entered_q, obs)
         return [Event(t=t, kind="lower_bound", detail=self._state, value=value)]
 
     def _make_leg(self, name: str, obs: Observation) -> Leg | None:
@@ -474,13 +471,16 @@ class WorkCycle:
             jerk=lim.jerk[self._tip],
         )
 
-    def bound(self, q0: np.ndarray, q1: np.ndarray, obs: Observation, dt: float) -> float:
+    def bound(self, q0: np.ndarray, q1: np.ndarray, obs: Observation) -> float:
         """Seconds of the time-optimal move from joint positions ``q0`` (the bound joints:
         TIP, rotator, claws) to ``q1`` under the limits the automation moves by, obstacles
         ignored: the larger of the joint-space move under the actuators' limits
-        (`lower_bound`, ruckig, every joint synchronised) and the straight joint-space
-        move of the TIP joints timed as the automation times its paths (`time_path`: the
-        joints' limits, the tip caps, the swing-period jerk; `generator_time`)."""
+        (`lower_bound`, ruckig, every joint synchronised) and the time-optimal motion
+        along the straight joint-space move of the TIP joints under the caps the
+        automation times its paths with (`time_path`: the joints' limits and the tip
+        caps; `path_lower_bound`, jerk dropped). Both are true lower bounds; the
+        generator's own time along that move (`generator_time`, an online heuristic)
+        was used before and is none: the loader's first leg came in under it."""
         lim = self.limits
         idx = self._bound_joints
         joint = lower_bound(
@@ -491,7 +491,7 @@ class WorkCycle:
             ),
         )
         n = len(self._tip)
-        if self.kin is None or n == 0 or dt <= 0:
+        if self.kin is None or n == 0:
             return joint
         s, q, p = straight_joint_path(self.kin, q0[:n], q1[:n])
         if s[-1] < 1e-3:
@@ -508,7 +508,7 @@ class WorkCycle:
             tip=p,
             end_aware=cfg.end_aware,
         )
-        return max(joint, generator_time(timing, dt))
+        return max(joint, path_lower_bound(timing))
 
     def _slew_angle(self, obs: Observation) -> float | None:
         """The slew joint's angle, for planning around a slewing crane's column."""

@@ -19,6 +19,7 @@ from atvs_study.control.timing import (
     joint_path,
     lower_bound,
     motion_limits,
+    path_lower_bound,
     rest_to_rest_time,
     smoothed,
     stop_distance,
@@ -273,3 +274,54 @@ def test_the_stop_distance_is_ruckigs(v, a0):
     traj = Trajectory(1)
     Ruckig(1).calculate(inp, traj)
     assert stop_distance(v, a0, 0.8, 0.349) == pytest.approx(traj.at_time(traj.duration)[0][0])
+
+
+@pytest.mark.parametrize(("d", "v", "a"), [(4.0, 1.5, 0.8), (0.3, 1.5, 0.8), (12.0, 0.6, 2.0)])
+def test_the_path_bound_of_a_constant_cap_is_the_trapezoid(d, v, a):
+    s = np.linspace(0.0, d, 23)
+    flat = PathTiming(s=s, v_cap=np.full_like(s, v), accel=a, jerk=1e12)
+    # the jerk dropped: accelerate at a to v (or as far as half the length allows), brake
+    assert path_lower_bound(flat) == pytest.approx(rest_to_rest_time(d, v, a, math.inf), rel=1e-6)
+    # whatever the jerk limit: the tracked tip does not keep it (`path_lower_bound`)
+    jerky = PathTiming(s=s, v_cap=np.full_like(s, v), accel=a, jerk=0.35)
+    assert path_lower_bound(jerky) == path_lower_bound(flat)
+
+
+def test_the_path_bound_of_one_joint_is_its_rest_to_rest_time_without_jerk():
+    # one joint moved along its own axis: the caps are its speed limit, the path's
+    # acceleration half its acceleration limit (`time_path`'s share for q′s̈), no smoothing
+    s = np.linspace(0.0, 2.5, 51)
+    lim = limits([0.4], [1.2], [1e9])
+    timing = time_path(s, s[:, None], lim, tip_speed=10.0, tip_accel=10.0, swing=1e-3, window=0.0)
+    expected = rest_to_rest_time(2.5, 0.4, 0.6, math.inf)
+    # (the jerk, 600/s³ from the shortest swing period, adds its a/j = 1 ms)
+    assert path_lower_bound(timing) == pytest.approx(expected, abs=2e-3)
+
+
+def varied_timings():
+    """Seeded paths with caps that dip and rise (corners, a hoist-limited middle) and the
+    planned crane paths of both machines."""
+    rng = np.random.default_rng(24)
+    for _ in range(12):
+        n = int(rng.integers(8, 60))
+        s = np.linspace(0.0, float(rng.uniform(0.5, 14.0)), n)
+        caps = np.minimum(1.5, rng.uniform(0.15, 1.5, n) + rng.uniform(0.0, 1.0))
+        caps = np.convolve(caps, np.ones(3) / 3, mode="same")  # dips a few samples wide
+        a = float(rng.uniform(0.3, 1.2))
+        yield PathTiming(s=s, v_cap=caps, accel=a, jerk=a / float(rng.uniform(1.0, 3.0)),
+                         end_aware=True)  # fmt: skip
+    for name in SYSTEMS:
+        s, q, p, lim = planned_joint_path(name)
+        yield time_path(s, q, lim, tip_speed=1.5, tip_accel=0.8, swing=2.0, tip=p, end_aware=True)
+
+
+@pytest.mark.parametrize("timing", list(varied_timings()))
+def test_the_path_bound_is_never_above_the_generators_time(timing):
+    """`path_lower_bound` is a lower bound of every timing within the caps: the jerk-
+    limited generator's own run (which keeps them, `test_the_generator_keeps_a_cap…`)
+    takes no less; and it is no lower than the jerk-free bound of a path capped
+    everywhere at its fastest cap (a slower cap anywhere only adds time)."""
+    bound = path_lower_bound(timing)
+    assert bound <= generator_time(timing, DT) + 1e-9
+    flat = rest_to_rest_time(timing.total, float(timing.v_cap.max()), timing.accel, math.inf)
+    assert bound >= flat - 1e-9

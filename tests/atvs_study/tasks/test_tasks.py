@@ -235,8 +235,12 @@ def test_every_finished_state_records_its_lower_bound_from_the_configurations_it
         began = min(j for j, state in states if previous <= j < k and state == e.detail)
         previous = k
         q0, q1 = recs[began].obs.q[idx], recs[k].obs.q[idx]
-        assert e.value == pytest.approx(task.bound(q0, q1, recs[k].obs, 0.01), rel=1e-9)
+        assert e.value == pytest.approx(task.bound(q0, q1, recs[k].obs), rel=1e-9)
         assert e.value >= lower_bound(q0, q1, joint_only) - 1e-9 > 0.0
+        # a lower bound: the state took no less (the loader's first leg, 5.33 s on the
+        # pilot's system, came in under the generator's own time along the straight
+        # joint move, 5.62 s, that the bound used to be)
+        assert recs[k].t - recs[began].t >= e.value
 
 
 def test_progress_follows_the_tip_continuously_after_a_push():
