@@ -78,6 +78,9 @@ class PlannerConfig:
     step: float = 0.15  # smooth: horizontal spacing (m) of the profile's way points
     approach: float = 0.5  # smooth: vertical lift-off and set-down (m) at free end points
     tolerance: float = 0.05  # smooth: way points dropped where the path moves less (m)
+    # smooth: the height profile bridges its valleys (`bridged`): a move never descends
+    # only to climb again; False: the lowest profile (cycle_version 1 to 4)
+    bridge: bool = False
 
     def __post_init__(self) -> None:
         if self.clearance < 0:
@@ -259,6 +262,8 @@ class Planner:
         need = _need_height(xy, lo, hi)
         cfg = self.config
         z = _height_profile(u, need, a[2], b[2], cfg.grade, cfg.crest)
+        if cfg.bridge:
+            z = bridged(u, z)
         if z.max() > self._ws_hi[2] + 1e-9:
             return None
         pts = np.column_stack([xy, z])
@@ -563,6 +568,27 @@ def _height_profile(u, need, za, zb, grade, crest):
         z[i] = max(env, floor)
     z[0], z[n - 1] = max(za, z[0]), max(zb, z[n - 1])
     return z
+
+
+def bridged(u: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """The height profile ``z`` over route distances ``u`` (increasing) with its valleys
+    bridged: its upper concave hull, the least profile over ``z`` that never turns from
+    descending to climbing. The lowest profile runs down the straight line between the
+    ends and climbs again over what stands in the way (the forwarder's first leg: 0.7 m
+    down toward the cab, 0.5 m up over the engine), two bends the timing slows for and
+    a height the tip gives up only to win it back; an operator holds the height instead.
+    Never below ``z`` (so never nearer an obstacle below) nor above its highest point."""
+    keep: list[int] = []
+    for i in range(len(u)):
+        # drop the last kept sample while it lies on or under the chord to this one
+        while len(keep) >= 2:
+            i0, i1 = keep[-2], keep[-1]
+            if (z[i1] - z[i0]) * (u[i] - u[i0]) <= (z[i] - z[i0]) * (u[i1] - u[i0]):
+                keep.pop()
+            else:
+                break
+        keep.append(i)
+    return np.maximum(np.interp(u, u[keep], z[keep]), z)
 
 
 _ARC_STEP = np.radians(5.0)  # way points along a slew arc: kinks small enough to track smoothly

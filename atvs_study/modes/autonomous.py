@@ -11,7 +11,7 @@ sticks are ignored; the operator can only ``start``, ``interrupt`` and resume wi
 the machine holds still.
 
 ``cycle_version`` (every automated mode; issue 24, "automation worth comparing
-against") is 4 by default. Version 2: a leg lifts off vertically only with a log held or the open
+against") is 5 by default. Version 2: a leg lifts off vertically only with a log held or the open
 claws within the planner's approach height of what lies below them — the first leg of a
 trial starts with the grapple hanging in the air, and its vertical half metre was a
 corner the jerk-limited timing stopped for (0.66 s of the forwarder's cycle) — and the
@@ -26,14 +26,20 @@ swing at the release went from 1.5° to 0.2°.) Version 3 also commands
 the timed speed the TIP joints' actuator lag ahead (`atvs_study.control.timing.
 actuator_lag`: a hydraulic drive's dead time + spool lag, 0.12–0.16 s on the pilot's
 forwarder; none on the direct motors, where version 3 runs as 2): without it the tip
-ran 0.15–0.17 s behind the timed profile, 0.2–0.3 m at speed. Version 4 (the
-default) also keeps the timing to its speed caps where the path slows
+ran 0.15–0.17 s behind the timed profile, 0.2–0.3 m at speed. Version 4 also keeps
+the timing to its speed caps where the path slows
 (`PathTiming.end_aware`): the generator's room to brake for a slower stretch left out
 the acceleration under way, and it went through the forwarder's slow corners at up to
 1.6× their cap and the loader's hoist-limited middle at 1.5× (a speed limit); and a
 slow stretch just before the end is passed already braking as the stop after it needs,
 instead of reached at zero acceleration too fast to stop and crept out of (the
-forwarder's first leg: 2 s). Version 1 is the cycle
+forwarder's first leg: 2 s). Version 5 (the default) also bridges the valleys of a
+smooth move's height profile (`atvs_study.control.planner.bridged`): the lowest
+profile ran the forwarder's first leg 0.7 m down toward the cab and 0.5 m up again over
+the engine, two bends the timing slowed for; held at height, that leg takes 12.1 s
+instead of 15.2 s and the pilot's cycle 27.9 s instead of 31.9 s (the loader's moves,
+lifts out of one store and into the other, have no valley and run as before). Version
+1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.
 """

@@ -180,11 +180,13 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=4,
+        default=5,
         minimum=1,
-        maximum=4,
+        maximum=5,
         recorded=1,
-        doc="4: as 3, and the timing keeps to its speed caps where the path slows "
+        doc="5: as 4, and a smooth move's height profile bridges its valleys (it never "
+        "descends only to climb again over what stands in the way); "
+        "4: as 3, and the timing keeps to its speed caps where the path slows "
         "(the braking for a slower stretch counts the acceleration under way and the "
         "stop at the end); 3: as 2, and the timed speed is commanded the TIP joints' actuator lag "
         "ahead (a hydraulic drive's dead time + spool lag; none on the direct motors, "

@@ -97,6 +97,9 @@ class TaskConfig:
     # the timing brakes for slower stretches with the present acceleration and the stop
     # at the end in view (`PathTiming.end_aware`); False: cycle_version 1 to 3
     end_aware: bool = True
+    # the planner bridges the valleys of a smooth move's height profile (`PlannerConfig.
+    # bridge`); False: cycle_version 1 to 4
+    bridge: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -139,7 +142,11 @@ class WorkCycle:
         self._target_box = TargetBox.of(self.target)
         self.planner = Planner(
             scene,
-            PlannerConfig(clearance=self.config.clearance, style=self.config.planner_style),
+            PlannerConfig(
+                clearance=self.config.clearance,
+                style=self.config.planner_style,
+                bridge=self.config.bridge,
+            ),
         )
         self.frame = spec.grapple
         slew = scene.slew

@@ -17,6 +17,7 @@ from atvs_study.control.planner import (
     _thin,
     box_distance,
     box_push,
+    bridged,
 )
 from sims.base import Box, Scene, SlewColumn
 from tests.atvs_study.modes_support import SYSTEMS, make_system
@@ -299,15 +300,17 @@ def free_body_points(scene: Scene, body: Carried, n: int, margin: float, seed: i
     return np.array(out)
 
 
+@pytest.mark.parametrize("bridge", [False, True])
 @pytest.mark.parametrize("name", SYSTEMS)
-def test_smooth_paths_keep_the_carried_body_clear_at_every_sample(name):
+def test_smooth_paths_keep_the_carried_body_clear_at_every_sample(name, bridge):
     """Checked against `Scene.obstacles` themselves (not the planner's grown boxes): the
-    body hanging below the tip, sampled every 2 cm along the path."""
+    body hanging below the tip, sampled every 2 cm along the path; with the height
+    profile's valleys bridged (cycle_version 5) too."""
     system = make_system(name)
     scene = system.scene()
     clearance = 0.15
     body = Carried(below=1.3, radius=0.6)
-    planner = Planner(scene, PlannerConfig(clearance=clearance, style="smooth"))
+    planner = Planner(scene, PlannerConfig(clearance=clearance, style="smooth", bridge=bridge))
     pts = free_body_points(scene, body, 30, clearance + 0.01, seed=5)
     kinds = set()
     for a, b in zip(pts[::2], pts[1::2], strict=True):
@@ -353,6 +356,57 @@ def test_the_forwarder_lifts_while_it_slews_instead_of_a_staircase():
     vertical = ~slewing
     runs = np.flatnonzero(np.diff(np.concatenate(([0], vertical.astype(int), [0]))) == 1)
     assert len(runs) <= 2
+
+
+def turns_to_climb(z: np.ndarray) -> float:
+    """The most a profile climbs again after it has begun to descend (m): 0 without a
+    valley."""
+    worst, lowest, descended = 0.0, np.inf, False
+    for a, b in pairwise(z):
+        descended |= b < a - 1e-9
+        lowest = min(lowest, b) if descended else np.inf
+        if descended:
+            worst = max(worst, b - lowest)
+    return worst
+
+
+def test_a_bridged_profile_is_the_least_one_over_it_without_a_valley():
+    u = np.linspace(0.0, 8.0, 81)
+    # down from a high start, up over an obstacle's crest, down to the end: a valley
+    z = np.maximum(3.8 - 0.2 * u, 3.6 - 1.5 * np.abs(u - 5.5))
+    z = np.maximum(z, 2.0)
+    got = bridged(u, z)
+    assert turns_to_climb(z) > 0.4 and turns_to_climb(got) == 0.0
+    assert np.all(got >= z) and got.max() == z.max()
+    # the least such profile: concave, through the start, the crest and the end (the
+    # chords of the upper hull, by hand: start → crest, crest → the end's foot, the end)
+    crest = int(np.argmax(np.where(u > 4.0, z, -np.inf)))
+    np.testing.assert_allclose(got[: crest + 1], np.interp(u[: crest + 1], u[[0, crest]],
+                               z[[0, crest]]), atol=1e-12)  # fmt: skip
+    assert np.all(np.diff(got, 2) <= 1e-9)
+    concave = 3.0 - 0.1 * (u - 4.0) ** 2  # already without a valley: unchanged
+    np.testing.assert_array_equal(bridged(u, concave), concave)
+
+
+def test_the_forwarders_first_leg_holds_its_height_over_the_engine():
+    """The pilot's first autonomous leg: from the grapple hanging left of the machine to
+    a log on its right, around the front. The lowest profile (cycle_version ≤ 4) runs
+    down toward the cab and climbs again over the engine; bridged, it holds the height,
+    shorter and still clear."""
+    system = make_system("forwarder830-v1")
+    scene = system.scene()
+    body = Carried(below=1.3 + 0.35, radius=0.6)
+    start, goal = np.array([0.0, 5.25, 3.8]), np.array([1.92, -3.52, 1.64])
+    slew = slew_of(start, scene) - scene.slew.heading
+    plans = {}
+    for bridge in (False, True):
+        planner = Planner(scene, PlannerConfig(bridge=bridge))
+        plans[bridge] = planner.plan(start, goal, body, slew=slew, lift_off=False)
+        assert plans[bridge].kind == "smooth" and plans[bridge].ok
+        assert planner.path_clear(plans[bridge].points, body)
+    assert turns_to_climb(plans[False].points[:, 2]) > 0.4
+    assert turns_to_climb(plans[True].points[:, 2]) == 0.0
+    assert plans[True].cum[-1] < plans[False].cum[-1]
 
 
 def test_height_profile_is_above_the_need_within_the_grade_and_touches_its_crest():

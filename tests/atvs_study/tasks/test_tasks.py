@@ -250,7 +250,10 @@ def test_progress_follows_the_tip_continuously_after_a_push():
     from atvs_study.control.trajectory import closest_point
 
     system = make_system("forwarder830-v1")
-    arb = arbiter_for(system, "blending", feedback=False, handback_time=0.8)
+    # cycle_version 4: the first leg's lowest height profile dips toward the cab and
+    # climbs again, and the push beside that bend makes the closest point jump (the
+    # bridged profile of version 5 has no such bend there; the progress rule is the same)
+    arb = arbiter_for(system, "blending", feedback=False, handback_time=0.8, cycle_version=4)
     axis = int(arb.layout.axis_of[system.spec.indices(JointRole.TIP)[0]])
     seen: list[tuple[float, float, int, np.ndarray, float]] = []
 
@@ -279,7 +282,7 @@ def test_progress_follows_the_tip_continuously_after_a_push():
     assert min(lag) < 0.02  # and the progress catches up with it
 
 
-@pytest.mark.parametrize("version", [1, 2, 3, 4])
+@pytest.mark.parametrize("version", [1, 2, 3, 4, 5])
 def test_a_leg_lifts_off_only_from_near_what_lies_below(version):
     """Issue 24: the forwarder's first leg starts with the grapple hanging in the air
     (cycle_version 2: no vertical lift-off, the slew begins at once); with a log held, or
