@@ -235,8 +235,12 @@ def test_every_finished_state_records_its_lower_bound_from_the_configurations_it
         began = min(j for j, state in states if previous <= j < k and state == e.detail)
         previous = k
         q0, q1 = recs[began].obs.q[idx], recs[k].obs.q[idx]
-        assert e.value == pytest.approx(task.bound(q0, q1, recs[k].obs, 0.01), rel=1e-9)
+        assert e.value == pytest.approx(task.bound(q0, q1, recs[k].obs), rel=1e-9)
         assert e.value >= lower_bound(q0, q1, joint_only) - 1e-9 > 0.0
+        # a lower bound: the state took no less (the loader's first leg, 5.33 s on the
+        # pilot's system, came in under the generator's own time along the straight
+        # joint move, 5.62 s, that the bound used to be)
+        assert recs[k].t - recs[began].t >= e.value
 
 
 def test_progress_follows_the_tip_continuously_after_a_push():
@@ -246,7 +250,10 @@ def test_progress_follows_the_tip_continuously_after_a_push():
     from atvs_study.control.trajectory import closest_point
 
     system = make_system("forwarder830-v1")
-    arb = arbiter_for(system, "blending", feedback=False, handback_time=0.8)
+    # cycle_version 4: the first leg's lowest height profile dips toward the cab and
+    # climbs again, and the push beside that bend makes the closest point jump (the
+    # bridged profile of version 5 has no such bend there; the progress rule is the same)
+    arb = arbiter_for(system, "blending", feedback=False, handback_time=0.8, cycle_version=4)
     axis = int(arb.layout.axis_of[system.spec.indices(JointRole.TIP)[0]])
     seen: list[tuple[float, float, int, np.ndarray, float]] = []
 
@@ -275,7 +282,7 @@ def test_progress_follows_the_tip_continuously_after_a_push():
     assert min(lag) < 0.02  # and the progress catches up with it
 
 
-@pytest.mark.parametrize("version", [1, 2, 3, 4])
+@pytest.mark.parametrize("version", [1, 2, 3, 4, 5])
 def test_a_leg_lifts_off_only_from_near_what_lies_below(version):
     """Issue 24: the forwarder's first leg starts with the grapple hanging in the air
     (cycle_version 2: no vertical lift-off, the slew begins at once); with a log held, or
