@@ -92,7 +92,7 @@ class PickAndPlaceConfig:
     grapple_half_width: float = 0.8  # open claws' horizontal reach from the grapple centre
     claw_reach: float = 0.35  # how far the open claw tips hang below the grapple centre
     drop_time: float = 0.3  # a held log must be gone this long to count as dropped
-    drag_fraction: float = 0.25  # claws closing slower than this share of full speed drag
+    drag_fraction: float = 0.25  # claws moving slower than this share of full speed drag
     calm_swing: float = math.radians(8.0)  # load swing small enough to lower it
 
 
@@ -142,6 +142,7 @@ class PickAndPlace:
         self._closing = 0.0  # closing rate of the last `_go` command (`Decision.closing`)
         self._place_cache: dict[int, np.ndarray] = {}
         self._held_for = 0.0  # how long it has been held while gripping
+        self._opened_for = 0.0  # how long the claws have been seen opening (releasing)
         self.phase = Phase.APPROACH
         self.log: int | None = None
         self._since = 0.0  # time in the current phase
@@ -313,6 +314,17 @@ class PickAndPlace:
         cap = self.params.speed * self.layout.rotator_speed
         return min(max(self.params.gain * err, -cap), cap)
 
+    def _claws_slow(self, rate: float, worked: float) -> bool:
+        """The claws, worked for ``worked`` s (more than ``min_press``), move in the
+        pressed direction (``rate``: opening per second, signed toward it) slower than
+        ``drag_fraction`` of their full rate: something under the grapple holds them."""
+        c = self.config
+        return worked > c.min_press and rate < c.drag_fraction * self.layout.claw_rate
+
+    def _ease_up(self, on: bool) -> np.ndarray:
+        """The tip command that eases the grapple up gently (``on``), else holds it."""
+        return np.array([0.0, 0.0, self.config.min_down_speed]) if on else self._zero3
+
     def _enter(self, phase: Phase) -> None:
         self.phase = phase
         self._since = 0.0
@@ -320,6 +332,7 @@ class PickAndPlace:
         self._moved = False
         self._held_for = 0.0
         self._unheld = 0.0
+        self._opened_for = 0.0
 
     def _stopped_for(self, speed: float, p: Percept) -> bool:
         """Whether what this phase moves (grapple or claws) has moved and then stopped:
@@ -392,14 +405,11 @@ class PickAndPlace:
             self._enter(Phase.LIFT)
             return Decision(v_tip=self._zero3, buttons=_CLOSE, phase=self.phase)
         # claws closing far slower than they can: their tips drag along the support
-        # under the log (the grapple sits too low), so ease the grapple up a little
-        dragging = (
-            self._since > c.min_press
-            and -p.claw_rate < c.drag_fraction * self.layout.claw_rate
-            and abs(p.claw_rate) >= c.stall_speed
-        )
-        v = np.array([0.0, 0.0, c.min_down_speed]) if dragging else self._zero3
-        return Decision(v_tip=v, buttons=_CLOSE, phase=self.phase)
+        # under the log (the grapple sits too low), so ease the grapple up a little (a
+        # claw that has stopped here has closed on the log: that is judged above)
+        moving = abs(p.claw_rate) >= c.stall_speed
+        dragging = moving and self._claws_slow(-p.claw_rate, self._since)
+        return Decision(v_tip=self._ease_up(dragging), buttons=_CLOSE, phase=self.phase)
 
     def _lift(self, p: Percept, log: int) -> Decision:
         view, c = p.view, self.config
@@ -446,11 +456,22 @@ class PickAndPlace:
         return Decision(v_tip=v, rotate=rot, buttons=_CLOSE, phase=self.phase, moving=True)
 
     def _release(self, p: Percept, log: int) -> Decision:
-        # opening is unobstructed: wait until the claws are well open (a stopped claw
-        # here only means the press has not taken effect yet)
-        if p.view.claw_opening > 0.8 or self._since > self.config.release_timeout:
+        # wait until the claws are well open
+        c = self.config
+        if p.view.claw_opening > 0.8 or self._since > c.release_timeout:
             self._enter(Phase.RETREAT)
-        return Decision(v_tip=self._zero3, buttons=_OPEN, phase=self.phase)
+            return Decision(v_tip=self._zero3, buttons=_OPEN, phase=self.phase)
+        # Claws opening far slower than they can are pinned: closed past each other under
+        # the log, their tips swing down as they open, onto the support the grapple was
+        # just set on, while the crane holds the grapple down. A person feels the grapple
+        # not letting go and lifts the boom tip a little while opening, until the claws
+        # swing free (docs/operator-model.md, "Releasing a log low in the claws"). Judged
+        # from when they are seen to open at all: before that the press has not taken
+        # effect yet (the reaction, the valve's dead time, the operator's own delay).
+        if self._opened_for > 0 or p.claw_rate >= c.stall_speed:
+            self._opened_for += p.dt
+        pinned = self._claws_slow(p.claw_rate, self._opened_for)
+        return Decision(v_tip=self._ease_up(pinned), buttons=_OPEN, phase=self.phase)
 
     def _retreat(self, p: Percept, log: int) -> Decision:
         # clear the pile before the next log

@@ -457,3 +457,34 @@ def test_the_operator_sees_a_log_as_delivered_as_the_trial_monitor_does():
     above = dataclasses.replace(view, log_pos=top[None] + [0, 0, 0.01], log_quat=quat, held=())
     below = dataclasses.replace(view, log_pos=top[None] - [0, 0, 0.01], log_quat=quat, held=())
     assert task._in_target(above) == set() and task._in_target(below) == {0}
+
+
+@pytest.mark.parametrize(("share", "lifts"), [(0.15, True), (0.9, False)])
+def test_a_grapple_that_will_not_open_is_eased_up_while_releasing(share, lifts):
+    # Claws closed past each other under a log swing their tips down as they open; set on
+    # the support, they open at a fraction of their rate until the grapple rises (issue
+    # 15: 0.07–0.1/s of a 0.46/s claw). The operator lifts the tip a little while they
+    # are held back, and holds it still while they open freely.
+    import dataclasses
+
+    from atvs_study.operators.pick_and_place import Phase, PickAndPlace
+    from atvs_study.operators.task_model import Percept
+
+    system, _ = _loader_and_modes()
+    start = system.read()
+    layout = dataclasses.replace(
+        TipStickLayout.for_system(system, brief_for(system, "manual").sticks), claw_rate=0.46
+    )
+    task = PickAndPlace(system.scene(), GOAL, OperatorParams(), layout)
+    task.log = 0
+    task._enter(Phase.RELEASE)
+    rate = share * layout.claw_rate  # opening per second, seen from the first look
+    zero = np.zeros(3)
+    for k in range(1, 101):  # one second, well past the press taking effect
+        seen = dataclasses.replace(start, t=k * DT, claw_opening=rate * k * DT, held=())
+        decision = task.decide(Percept(seen, zero, zero, rate, DT))
+    assert decision.phase == Phase.RELEASE and "grip_open" in decision.buttons
+    if lifts:
+        assert decision.v_tip[2] > 0 and np.allclose(decision.v_tip[:2], 0.0)
+    else:
+        assert np.allclose(decision.v_tip, 0.0)
