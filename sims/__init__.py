@@ -49,8 +49,10 @@ _REGISTRY: dict[str, _Entry] = {
     # gets the dead time, spool lag and flow-limited speeds unless it asks otherwise.
     # Its held-log sensor counts the claw contacts of every substep since "period"
     # (`sims.forwarder.system.HELD_SENSORS`), its hydraulic PI gains follow each joint's
-    # valve since "simc" (`sims.forwarder.spec.TUNINGS`); records without them ran
-    # "instant" and "crossover".
+    # valve since "simc" (`sims.forwarder.spec.TUNINGS`), its hydraulic drive takes the
+    # joint damping off the right claw too since "zeroed" (the cylinder moves both claws,
+    # `sims.forwarder.system.COUPLED_CLAW_DAMPINGS`); records without them ran "instant",
+    # "crossover" and "kept".
     "forwarder830-v1": _Entry(
         "sims.forwarder:Forwarder830",
         "hydraulic",
@@ -58,6 +60,7 @@ _REGISTRY: dict[str, _Entry] = {
         current={
             "held_sensor": ("period", ("instant", "period")),
             "hydraulic_tuning": ("simc", ("crossover", "simc")),
+            "coupled_claw_damping": ("zeroed", ("kept", "zeroed")),
         },
     ),
 }

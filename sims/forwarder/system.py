@@ -71,6 +71,16 @@ RECORDED_HELD_SENSOR = "instant"
 HELD_SQUEEZE = 0.05  # fraction of the claw's peak effort, closing
 # The hydraulic claws' velocity-source band (see `Forwarder830._claw_armature`).
 CLAW_BAND = 0.5
+# Whether the right claw keeps its joint damping under the hydraulic drive
+# (`Forwarder830`'s ``coupled_claw_damping``). The drive's law already is the flow losses,
+# so the joints it moves lose their damping; the grapple cylinder moves both claws, but
+# only the left one carries the actuator's joint. "kept" — what every trial recorded
+# before the option ran, so a record without it re-simulates on it — zeroes the actuated
+# joints only: the right claw's damping then held the free claws at 0.80 rad/s of their
+# 0.96 rad/s flow limit (`v / (1 + band·v·d/(2F))`, the one effort turning both claws).
+# "zeroed" zeroes every joint the drive moves, the right claw too.
+COUPLED_CLAW_DAMPINGS = ("kept", "zeroed")
+RECORDED_COUPLED_CLAW_DAMPING = "kept"
 
 
 class Forwarder830:
@@ -79,9 +89,11 @@ class Forwarder830:
     ``"direct"`` (the constructor's default, what every trial recorded before the option
     ran) the motor models of eqs. 5.5/5.6; ``lean=True`` the cheaper contact model
     (sphere treads, sleeping logs; see model.py); ``held_sensor`` how the held-log sensor
-    reads the claw contacts (`HELD_SENSORS`) and ``hydraulic_tuning`` the hydraulic
-    drive's PI gains (`sims.forwarder.spec.TUNINGS`). For both the constructor's default
-    is what the trials recorded without the option ran, a protocol's the current one
+    reads the claw contacts (`HELD_SENSORS`), ``hydraulic_tuning`` the hydraulic
+    drive's PI gains (`sims.forwarder.spec.TUNINGS`) and ``coupled_claw_damping`` whether
+    the right claw keeps its joint damping under the hydraulic drive
+    (`COUPLED_CLAW_DAMPINGS`). For each the constructor's default is what the trials
+    recorded without the option ran, a protocol's the current one
     (`sims.current_options`)."""
 
     def __init__(
@@ -94,9 +106,16 @@ class Forwarder830:
         lean: bool = False,
         held_sensor: str = RECORDED_HELD_SENSOR,
         hydraulic_tuning: str = RECORDED_TUNING,
+        coupled_claw_damping: str = RECORDED_COUPLED_CLAW_DAMPING,
     ) -> None:
         if held_sensor not in HELD_SENSORS:
             raise ValueError(f"held_sensor must be one of {HELD_SENSORS}, got {held_sensor!r}")
+        if coupled_claw_damping not in COUPLED_CLAW_DAMPINGS:
+            raise ValueError(
+                f"coupled_claw_damping must be one of {COUPLED_CLAW_DAMPINGS}, "
+                f"got {coupled_claw_damping!r}"
+            )
+        self.coupled_claw_damping = coupled_claw_damping
         self.held_sensor = held_sensor
         self._watch_period = held_sensor == "period"
         self.geometry = geometry or ForwarderGeometry()
@@ -160,12 +179,32 @@ class Forwarder830:
             # losses (effort falls with speed across its band), so counting both would
             # hold every joint below its flow-limited speed (the telescope at 68 %).
             m.dof_damping[self._dof] = 0.0
+            if self.coupled_claw_damping == "zeroed":
+                m.dof_damping[self._driven_dofs()] = 0.0
         self._make_drive()
         # MjData's arrays never move, so their numpy views are taken once, not per read.
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._site_xpos, self._xpos, self._xquat = d.site_xpos, d.xpos, d.xquat
         self._tree_asleep = d.tree_asleep
+
+    def _driven_dofs(self) -> np.ndarray:
+        """Every dof an actuator moves: its joint's, or each joint of its tendon (the
+        grapple cylinder's tendon turns both claws, `machine_mjcf`)."""
+        m = self.model
+        dofs = []
+        for a in range(m.nu):
+            kind, target = int(m.actuator_trntype[a]), int(m.actuator_trnid[a, 0])
+            if kind == mujoco.mjtTrn.mjTRN_JOINT:
+                dofs.append(int(m.jnt_dofadr[target]))
+            elif kind == mujoco.mjtTrn.mjTRN_TENDON:
+                start, count = int(m.tendon_adr[target]), int(m.tendon_num[target])
+                for w in range(start, start + count):
+                    assert m.wrap_type[w] == mujoco.mjtWrap.mjWRAP_JOINT
+                    dofs.append(int(m.jnt_dofadr[m.wrap_objid[w]]))
+            else:
+                raise AssertionError(f"actuator {m.actuator(a).name} has no joint transmission")
+        return np.array(dofs, dtype=int)
 
     def _classify_geoms(self) -> None:
         """Pair tables over geoms, so `read` classifies all contacts in one lookup.

@@ -135,6 +135,59 @@ def _run_joint(s: Forwarder830, joint: int, speed: float, seconds: float):
     return np.array(speeds)
 
 
+def _free_claw_speeds(s: Forwarder830) -> np.ndarray:
+    """Both claws' mean speed (rad/s; rows close, open; columns left, right) under a full
+    valve, the grapple hanging at home clear of the logs and every other valve shut."""
+    s.reset(seed=0)
+    m, claw = s.model, s.spec.index("claw")
+    dofs = [m.joint(n).dofadr[0] for n in ("claw_l", "claw_r")]
+    per = round(s.spec.physics_rate / s.spec.control_rate)
+    rows = []
+    # from the home opening 0.8 rad closing, then from near the closed end opening: the
+    # window (0.4–1.0 s after the valve opens) is past the dead time and spool lag and
+    # clear of the range ends at either stroke's speed
+    for sign, seconds in ((-1.0, 1.2), (1.0, 1.0)):
+        u = np.zeros(len(s.spec.joints))
+        u[claw] = sign * s.spec.joints[claw].u_limit
+        speeds = []
+        for _ in range(round(seconds * s.spec.control_rate)):
+            s.actuate(u)
+            s.step(1 / s.spec.control_rate, per)
+            speeds.append(s.data.qvel[dofs] * sign)
+        rows.append(np.mean(speeds[40:100], axis=0))
+    return np.array(rows)
+
+
+def test_free_hydraulic_claws_move_at_their_flow_limit() -> None:
+    # The valve drive's law is the flow losses, so no joint the grapple cylinder moves
+    # keeps its viscous damping: the free claws open and close at the flow limit, both
+    # of them (the right claw follows the actuated left one through the coupling)
+    s = Forwarder830(actuators="hydraulic", **TODAY)
+    limit = s.spec.joints[s.spec.index("claw")].hydraulic.speed_limit
+    np.testing.assert_allclose(_free_claw_speeds(s), limit, rtol=0.02)
+
+
+def test_the_recorded_hydraulic_claws_keep_the_right_claws_damping() -> None:
+    # Every trial before the option ran with the right claw's damping d kept: one effort
+    # F·(v − ω)/(band·v) turns each claw, their sum balances d·ω, so the free claws run
+    # at v / (1 + band·v·d/(2F)), 0.83 of the flow limit (and re-simulate on it)
+    s = Forwarder830(actuators="hydraulic", **{**TODAY, "coupled_claw_damping": "kept"})
+    h = s.spec.joints[s.spec.index("claw")].hydraulic
+    d = s.geometry.claw_damping
+    assert s.model.dof_damping[s.model.joint("claw_r").dofadr[0]] == d
+    expected = h.speed_limit / (1 + h.stiffness_band * h.speed_limit * d / (2 * h.effort_max))
+    np.testing.assert_allclose(_free_claw_speeds(s), expected, rtol=0.02)
+    assert Forwarder830.__init__.__kwdefaults__["coupled_claw_damping"] == "kept"
+
+
+def test_the_direct_motors_keep_both_claws_damping() -> None:
+    # Under the direct motors the joint damping is part of the motor model (the joint
+    # losses of `ForwarderGeometry`), the same on both claws: the option leaves it
+    s = Forwarder830(actuators="direct", **{**TODAY, "coupled_claw_damping": "zeroed"})
+    damping = [s.model.dof_damping[s.model.joint(n).dofadr[0]] for n in ("claw_l", "claw_r")]
+    assert damping == [s.geometry.claw_damping] * 2
+
+
 # --- observation, scene, scenario -----------------------------------------------------------
 
 

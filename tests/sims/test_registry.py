@@ -39,9 +39,9 @@ def test_the_study_side_builds_its_objects_from_the_description(system):
 
 
 def test_current_options_are_the_factorys_and_a_record_without_them_gets_its_default():
-    """The forwarder's held sensor and hydraulic PI tuning: a protocol records today's
-    "period" and "simc"; a record without them ran the constructor's defaults, the
-    recorded "instant" and "crossover"."""
+    """The forwarder's held sensor, hydraulic PI tuning and right-claw damping: a protocol
+    records today's "period", "simc" and "zeroed"; a record without them ran the
+    constructor's defaults, the recorded "instant", "crossover" and "kept"."""
     from sims.actuation import OptionError
     from sims.forwarder import Forwarder830
     from sims.forwarder.system import HELD_SENSORS, RECORDED_HELD_SENSOR
@@ -49,6 +49,7 @@ def test_current_options_are_the_factorys_and_a_record_without_them_gets_its_def
     assert sims.current_options("forwarder830-v1") == {
         "held_sensor": "period",
         "hydraulic_tuning": "simc",
+        "coupled_claw_damping": "zeroed",
     }
     assert sims.current_options("loader2d-v1") == {}
     today, accepted = sims._REGISTRY["forwarder830-v1"].current["held_sensor"]
@@ -60,6 +61,15 @@ def test_current_options_are_the_factorys_and_a_record_without_them_gets_its_def
     today, accepted = sims._REGISTRY["forwarder830-v1"].current["hydraulic_tuning"]
     assert accepted == TUNINGS and today in TUNINGS and today != RECORDED_TUNING
     assert Forwarder830.__init__.__kwdefaults__["hydraulic_tuning"] == RECORDED_TUNING
+    from sims.forwarder.system import COUPLED_CLAW_DAMPINGS, RECORDED_COUPLED_CLAW_DAMPING
+
+    today, accepted = sims._REGISTRY["forwarder830-v1"].current["coupled_claw_damping"]
+    assert accepted == COUPLED_CLAW_DAMPINGS and today in accepted
+    assert today != RECORDED_COUPLED_CLAW_DAMPING
+    assert (
+        Forwarder830.__init__.__kwdefaults__["coupled_claw_damping"]
+        == RECORDED_COUPLED_CLAW_DAMPING
+    )
     sims.check_options("forwarder830-v1", {"actuators": "direct", "held_sensor": "period"})
     with pytest.raises(OptionError, match="held_sensor"):
         sims.check_options("forwarder830-v1", {"held_sensor": "often"})
