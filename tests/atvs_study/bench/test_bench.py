@@ -295,13 +295,12 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
     assert line.startswith("loader2d-v1") and f"{r['ratio']:.2f}" in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 24: with the timing keeping its speed caps (cycle_version 4) the "
-    "hydraulic forwarder's cycle is 31.85 s against a bound of 24.34 s (1.31x; the bound "
-    "is the same generator's, faster now on the obstacle-free move), swing 2.3 deg",
-)
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
+    # Issue 24's goal, met since the hydraulic drive took the joint damping off the right
+    # claw too (`coupled_claw_damping = "zeroed"`, sims/README.md): the claws open and
+    # close at their flow limit, the cycle is 31.43 s against a bound of 24.33 s (1.29x).
+    # With the damping kept (what records without the option ran) it was 31.85 s against
+    # 24.34 s (1.31x), with the timing keeping its speed caps (cycle_version 4).
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
