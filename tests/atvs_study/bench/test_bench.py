@@ -298,9 +298,10 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
 @pytest.mark.xfail(
     strict=True,
     reason="issue 24: with the height profile's valleys bridged (cycle_version 5) the "
-    "hydraulic forwarder's cycle is 27.93 s against a bound of 19.71 s (1.42x; the bound is "
-    "now the time-optimal motion along the straight joint move, no longer the generator's "
-    "own time there, 24.34 s, which was none), swing 2.6 deg",
+    "hydraulic forwarder's cycle is 27.76 s against a bound of 19.70 s (1.41x, both claws "
+    "at their flow limit; the bound is now the time-optimal motion along the straight "
+    "joint move, no longer the generator's own time there, 24.34 s, which was none), "
+    "swing 2.7 deg",
 )
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
     import sims
