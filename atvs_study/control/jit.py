@@ -3,16 +3,23 @@
 A re-plan walks its whole path through the IK and thins it against the obstacles
 within one control period, dozens of times a second when an operator co-drives
 (`atvs_study.modes.replanning`); in Python those loops cost several times the physics.
-The few functions that earn it are compiled with numba, under three rules:
+The few functions that earn it are compiled with numba, under four rules:
 
 * **Bit for bit the Python they replace.** No ``fastmath`` (it would let LLVM reorder
   sums and fuse multiply-adds), every sum written in the order numpy or Python adds it,
   and ``math.sin``/``math.cos`` call the same C library as CPython: a compiled kernel
   gives the very same floats, so recorded trials re-simulate exactly. Each kernel has a
   test against the formula it replaces.
-* **Compiled before the first control period.** Kernels carry their signature, so they
-  are compiled (or loaded from numba's on-disk cache, ``cache=True``) when their module
-  is imported, never inside a trial's first period.
+* **Loaded when first needed.** Importing numba and loading the cached kernels costs
+  about 1.2 s of CPU, which a process that never plans (``atvs validate``, ``atvs
+  modes``, ``atvs analyze``) must not pay only because it imports the modes. So numba is
+  imported here, in `load`, and nowhere else: `kernel` and `jitable` just note their
+  function, and `load` compiles every kernel noted so far (or loads it from numba's
+  on-disk cache, ``cache=True``) the first time a kernel is called — or earlier, when
+  the caller asks for it.
+* **Loaded before the first control period.** Kernels carry their signature, so `load`
+  compiles them whole, never inside a call; `atvs_study.modes.make_arbiter` calls it
+  while it builds a trial, so no trial's control period waits for numba.
 * **One source for the math.** A small pure function shared by Python callers and
   kernels is marked `jitable`: Python runs it as written, a kernel compiles it in. A
   rare branch that needs numpy's own routines (a pseudo-inverse at a singular pose)
@@ -21,27 +28,116 @@ The few functions that earn it are compiled with numba, under three rules:
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
-from typing import Any, TypeVar
-
-import numba
-from numba import objmode
-from numba.extending import register_jitable
+from functools import update_wrapper
+from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["jitable", "kernel", "objmode"]
+__all__ = ["jitable", "kernel", "load", "objmode"]
+
+_jitables: list[Callable[..., Any]] = []
+_kernels: list[_Kernel] = []
+_loaded = False
+_lock = threading.RLock()  # a live session may plan from more than one thread
+
+
+class _Kernel:
+    """A kernel's Python function and signature until `load` compiles it; calling it
+    loads the kernels first if nothing has yet."""
+
+    def __init__(self, fn: Callable[..., Any], signature: str) -> None:
+        update_wrapper(self, fn)
+        self.py_func = fn
+        self.signature = signature
+        self.compiled: Callable[..., Any] | None = None
+
+    def __call__(self, *args: Any) -> Any:
+        if self.compiled is None:
+            load()
+        return self.compiled(*args)  # type: ignore[misc]
+
+    def compile(self) -> None:
+        import numba
+
+        self.compiled = numba.njit(self.signature, cache=True, fastmath=False, nogil=True)(
+            self.py_func
+        )
 
 
 def kernel(signature: str) -> Callable[[F], F]:
-    """Compile ``fn`` for ``signature`` now, cached on disk, without fast-math."""
+    """``fn`` compiled for ``signature`` (by `load`), cached on disk, without fast-math."""
 
     def wrap(fn: F) -> F:
-        return numba.njit(signature, cache=True, fastmath=False, nogil=True)(fn)
+        k = _Kernel(fn, signature)
+        with _lock:
+            _kernels.append(k)
+            if _loaded:  # a module imported after the load: compile it now, as before
+                k.compile()
+        return cast(F, k)
 
     return wrap
 
 
 def jitable(fn: F) -> F:
     """``fn`` as written when Python calls it, compiled into the kernels that call it."""
-    return register_jitable(fn)
+    with _lock:
+        _jitables.append(fn)
+        if _loaded:
+            _register(fn)
+    return fn
+
+
+def load() -> None:
+    """Import numba and compile (or load from the cache) every kernel noted so far; the
+    kernels noted later are compiled as they are noted. Calling it again does nothing."""
+    global _loaded
+    with _lock:
+        if _loaded:
+            return
+        _type_objmode()
+        for fn in _jitables:  # before the kernels that compile them in
+            _register(fn)
+        for k in _kernels:
+            k.compile()
+        _loaded = True
+
+
+def _register(fn: Callable[..., Any]) -> None:
+    from numba.extending import register_jitable
+
+    register_jitable(fn)  # returns ``fn`` itself: Python callers keep the plain function
+
+
+class _ObjMode:
+    """numba's ``objmode`` without importing numba: outside a kernel a no-op context
+    manager, as numba's own is; inside one, numba types it as a context manager
+    (`_type_objmode`), finds it as the with-block's by its ``mutate_with_body`` and
+    lifts the body to object mode through numba's own."""
+
+    is_callable = True  # numba's ContextManager type: ``objmode(out=...)`` is a call
+
+    def __call__(self, *args: Any, **kwargs: Any) -> _ObjMode:
+        return self
+
+    def __enter__(self) -> None:
+        pass
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def mutate_with_body(self, *args: Any, **kwargs: Any) -> Any:
+        from numba import objmode as numba_objmode
+
+        return numba_objmode.mutate_with_body(*args, **kwargs)
+
+
+objmode = _ObjMode()
+
+
+def _type_objmode() -> None:
+    from numba import types
+    from numba.extending import typeof_impl
+
+    typeof_impl.register(_ObjMode)(lambda val, c: types.ContextManager(val))

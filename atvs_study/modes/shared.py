@@ -25,6 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from atvs_study.command import Command, Event
+from atvs_study.control import jit
 from atvs_study.control.tip import TipKinematics, make_kinematics
 from atvs_study.control.trajectory import clamp
 from atvs_study.goal import TaskGoal
@@ -207,6 +208,7 @@ def make_arbiter(
 ) -> SharedControl:
     """Build the arbiter for one trial: ``mode`` with ``params`` (validated against the
     mode's declared parameters; unknown names raise KeyError, bad values ValueError)."""
+    jit.load()  # the trial plans from its first period: numba is loaded now, not then
     e = entry(mode)
     resolved = resolve(mode, params)
     kin = make_kinematics(system)

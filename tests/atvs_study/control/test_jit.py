@@ -1,0 +1,68 @@
+"""When the compiled kernels load (`atvs_study.control.jit`): not for a command that never
+plans, and before a trial's first control period for one that does.
+
+Each check runs in a fresh interpreter, since this test process may have loaded numba
+already; the kernels' results are held to their Python formulas by the tests of the
+modules that define them (test_kinematics, test_planner, test_trajectory).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[3]
+
+
+def _run(code: str) -> str:
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO), "SDL_VIDEODRIVER": "dummy"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout.splitlines()[-1]
+
+
+def test_commands_that_never_plan_do_not_import_numba() -> None:
+    # `atvs validate` builds the protocol's system and checks every condition's mode
+    # parameters, `atvs modes` lists the registry: both import every mode and the
+    # planner, neither plans
+    out = _run(
+        "import sys\n"
+        "from atvs_study.cli import main\n"
+        "for argv in (['validate', 'protocols/pilot-forwarder.toml'], ['modes']):\n"
+        "    sys.argv = ['atvs', *argv]\n"
+        "    try:\n"
+        "        main()\n"
+        "    except SystemExit as e:\n"
+        "        assert not e.code, e.code\n"
+        "import atvs_study.modes, atvs_study.control.planner, atvs_study.tasks\n"
+        "print('numba' in sys.modules)\n"
+    )
+    assert out == "False"
+
+
+def test_building_a_trial_loads_every_kernel() -> None:
+    # the first re-plan runs in the trial's first periods; the load (≈ 1 s of CPU) must
+    # come before them, while the trial is built
+    out = _run(
+        "import sys\n"
+        "import sims\n"
+        "from atvs_study.control import jit\n"
+        "from atvs_study.goal import TaskGoal\n"
+        "from atvs_study.modes import make_arbiter\n"
+        "system = sims.make('loader2d-v1')\n"
+        "before = 'numba' in sys.modules\n"
+        "make_arbiter(system, 'manual', {}, goal=TaskGoal(source='store_a', target='store_b'))\n"
+        "from atvs_study.control import kinematics, planner, trajectory\n"
+        "kernels = [kinematics._walk, planner._thin, planner._hits, trajectory._closest]\n"
+        "print(before, all(k.compiled is not None for k in kernels), len(jit._kernels))\n"
+    )
+    before, compiled, count = out.split()
+    assert before == "False" and compiled == "True" and int(count) >= 4
