@@ -14,7 +14,9 @@ from atvs_study.control.planner import Carried, Planner
 from atvs_study.control.timing import (
     MotionLimits,
     PathTiming,
+    _speed_cap,
     actuator_lag,
+    derivatives,
     generator_time,
     joint_path,
     lower_bound,
@@ -273,3 +275,112 @@ def test_the_stop_distance_is_ruckigs(v, a0):
     traj = Trajectory(1)
     Ruckig(1).calculate(inp, traj)
     assert stop_distance(v, a0, 0.8, 0.349) == pytest.approx(traj.at_time(traj.duration)[0][0])
+
+
+# --- the compiled timing, held to the numpy it replaced ------------------------------------
+
+
+def _numpy_smoothed(s, x, window):
+    if len(s) < 3 or window <= 0:
+        return np.array(x, dtype=float)
+    k = max(1, round(window / float(s[1] - s[0])))
+    pad = np.concatenate([np.repeat(x[:1], k, 0), x, np.repeat(x[-1:], k, 0)])
+    c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), pad]), axis=0)
+    return (c[2 * k + 1 :] - c[: -2 * k - 1]) / (2 * k + 1)
+
+
+def _numpy_derivatives(s, x):
+    if len(s) < 2:
+        z = np.zeros_like(x)
+        return z, z, z
+    step = np.diff(s)
+    h = float(step[0])
+    grid = h if h > 0 and float(np.ptp(step)) <= 1e-9 * h else s
+    d1 = np.gradient(x, grid, axis=0)
+    d2 = np.gradient(d1, grid, axis=0)
+    return d1, d2, np.gradient(d2, grid, axis=0)
+
+
+def _numpy_time_path(s, q, lim, *, tip_speed, tip_accel, swing, tip, window=0.3):
+    """`time_path` as it was written in numpy (np.gradient, np.where, minimum.reduce)."""
+    qs = _numpy_smoothed(s, np.asarray(q, dtype=float), window)
+    d1, d2, d3 = (np.abs(d) for d in _numpy_derivatives(s, qs))
+    v_lim, a_lim, j_lim = lim.velocity, lim.acceleration, lim.jerk
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a_path = np.where(d1 > 1e-9, 0.5 * a_lim / d1, np.inf).min()
+        j_path = np.where(d1 > 1e-9, j_lim / (3.0 * d1), np.inf).min()
+        accel = float(min(tip_accel, a_path))
+        jerk = float(min(accel / max(swing, 1e-3), j_path))
+        caps = [
+            np.where(d1 > 1e-9, v_lim / d1, np.inf),
+            np.sqrt(np.where(d2 > 1e-9, 0.5 * a_lim / d2, np.inf)),
+            np.where(d2 > 1e-9, j_lim / (9.0 * d2 * accel), np.inf),
+            np.cbrt(np.where(d3 > 1e-9, j_lim / (3.0 * d3), np.inf)),
+        ]
+        v = np.minimum.reduce([c.min(axis=1) for c in caps])
+        _, p2, _ = _numpy_derivatives(s, _numpy_smoothed(s, np.asarray(tip, dtype=float), window))
+        kappa = np.linalg.norm(p2, axis=1)
+        v = np.minimum(v, np.sqrt(np.where(kappa > 1e-9, tip_accel / kappa, np.inf)))
+    return np.minimum(v, tip_speed), accel, jerk
+
+
+def _random_joint_path(rng):
+    """A path of 2–90 samples every 0.2 m (or, one time in six, unevenly spaced), its
+    joints wandering, some of them still (derivatives exactly zero) or nearly so."""
+    n = int(rng.integers(2, 90))
+    if rng.random() < 1 / 6:
+        s = np.concatenate(([0.0], np.cumsum(rng.uniform(0.05, 0.3, n - 1))))
+    else:
+        s = np.linspace(0.0, 0.2 * (n - 1), n)
+    m = int(rng.choice([2, 3, 4]))
+    q = np.cumsum(rng.normal(0.0, 0.05, (n, m)), axis=0)
+    q[:, rng.random(m) < 0.25] = 0.3  # a joint that does not move
+    if rng.random() < 0.3:
+        q[:, 0] = 1e-12 * np.arange(n)  # one that hardly does
+    tip = np.cumsum(rng.normal(0.0, 0.2, (n, 3)), axis=0)
+    return s, q, tip
+
+
+def test_compiled_smoothing_and_derivatives_are_bit_identical_to_numpy() -> None:
+    rng = np.random.default_rng(29)
+    for _ in range(400):
+        s, q, _ = _random_joint_path(rng)
+        window = float(rng.choice([0.0, 0.1, 0.3, 0.75, 3.0]))
+        qs = smoothed(s, q, window)
+        assert qs.tobytes() == _numpy_smoothed(s, q, window).tobytes()
+        for got, want in zip(derivatives(s, qs), _numpy_derivatives(s, qs), strict=True):
+            assert got.shape == want.shape and got.tobytes() == want.tobytes()
+
+
+def test_compiled_time_path_is_bit_identical_to_numpy() -> None:
+    rng = np.random.default_rng(30)
+    for _ in range(400):
+        s, q, tip = _random_joint_path(rng)
+        m = q.shape[1]
+        lim = limits(rng.uniform(0.2, 1.0, m), rng.uniform(0.5, 3.0, m), rng.uniform(1.0, 20.0, m))
+        kw = {"tip_speed": 1.5, "tip_accel": float(rng.choice([0.0, 0.8])), "swing": 2.0}
+        timing = time_path(s, q, lim, tip=tip, **kw)
+        v, accel, jerk = _numpy_time_path(s, q, lim, tip=tip, **kw)
+        assert timing.v_cap.tobytes() == v.tobytes()
+        assert (timing.accel, timing.jerk) == (accel, jerk)
+
+
+def test_the_compiled_speed_cap_takes_numpys_least_and_its_nan() -> None:
+    rng = np.random.default_rng(31)
+    d = rng.choice([0.0, 1e-10, 0.3, 2.0, np.inf], (50, 4))
+    d[3, 1] = np.nan  # not above 1e-9: its cap at infinity
+    d2 = rng.choice([0.0, 1e-10, 0.3, 2.0], (50, 4))
+    jerk_cap = rng.choice([0.5, 2.0, np.inf], (50, 4))
+    jerk_cap[7, 2] = np.nan  # a NaN cap makes the row's NaN, as np.min does
+    v_lim, a_lim, j_lim = rng.uniform(0.2, 1.0, (3, 4))
+    for accel in (0.0, 0.7):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            caps = [
+                np.where(d > 1e-9, v_lim / d, np.inf),
+                np.sqrt(np.where(d2 > 1e-9, 0.5 * a_lim / d2, np.inf)),
+                np.where(d2 > 1e-9, j_lim / (9.0 * d2 * accel), np.inf),
+                jerk_cap,
+            ]
+        want = np.minimum.reduce([c.min(axis=1) for c in caps])
+        got = _speed_cap(d, d2, jerk_cap, v_lim, a_lim, j_lim, accel)
+        assert np.isnan(got[7]) and got.tobytes() == want.tobytes()
