@@ -28,6 +28,7 @@ The few functions that earn it are compiled with numba, under four rules:
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections.abc import Callable
 from functools import update_wrapper
@@ -45,7 +46,10 @@ _lock = threading.RLock()  # a live session may plan from more than one thread
 
 class _Kernel:
     """A kernel's Python function and signature until `load` compiles it; calling it
-    loads the kernels first if nothing has yet."""
+    loads the kernels first if nothing has yet. Once compiled, the kernel's own name in
+    its module is the compiled function itself: the calls from there (all but a
+    test's) then cost what they did when the kernels compiled on import, not this
+    stand-in's extra Python call (≈ 1 µs, 15 a period of the replanning forwarder)."""
 
     def __init__(self, fn: Callable[..., Any], signature: str) -> None:
         update_wrapper(self, fn)
@@ -64,6 +68,9 @@ class _Kernel:
         self.compiled = numba.njit(self.signature, cache=True, fastmath=False, nogil=True)(
             self.py_func
         )
+        module = vars(sys.modules[self.py_func.__module__])
+        if module.get(self.py_func.__name__) is self:
+            module[self.py_func.__name__] = self.compiled
 
 
 def kernel(signature: str) -> Callable[[F], F]:
@@ -73,8 +80,9 @@ def kernel(signature: str) -> Callable[[F], F]:
         k = _Kernel(fn, signature)
         with _lock:
             _kernels.append(k)
-            if _loaded:  # a module imported after the load: compile it now, as before
+            if _loaded:  # a module imported after the load: compiled now, as before
                 k.compile()
+                return cast(F, k.compiled)
         return cast(F, k)
 
     return wrap

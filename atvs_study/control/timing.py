@@ -369,15 +369,6 @@ def _moving_average(x, k):
     return out
 
 
-@kernel("UniTuple(f8[:, ::1], 3)(f8[:, ::1], f8)")
-def _differences(x, h):
-    """The first, second and third derivatives of the rows of ``x`` sampled every ``h``,
-    each `_gradient` of the one before (np.gradient's, three times over)."""
-    d1 = _gradient(x, h)
-    d2 = _gradient(d1, h)
-    return d1, d2, _gradient(d2, h)
-
-
 @jitable
 def _gradient(f, h):
     """``np.gradient(f, h, axis=0)`` (``edge_order=1``): central differences over
@@ -392,6 +383,15 @@ def _gradient(f, h):
         out[0, j] = (f[1, j] - f[0, j]) / h
         out[n - 1, j] = (f[n - 1, j] - f[n - 2, j]) / h
     return out
+
+
+@kernel("UniTuple(f8[:, ::1], 3)(f8[:, ::1], f8)")
+def _differences(x, h):
+    """The first, second and third derivatives of the rows of ``x`` sampled every ``h``,
+    each `_gradient` of the one before (np.gradient's, three times over)."""
+    d1 = _gradient(x, h)
+    d2 = _gradient(d1, h)
+    return d1, d2, _gradient(d2, h)
 
 
 def derivatives(s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

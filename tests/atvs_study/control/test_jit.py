@@ -60,9 +60,25 @@ def test_building_a_trial_loads_every_kernel() -> None:
         "system = sims.make('loader2d-v1')\n"
         "before = 'numba' in sys.modules\n"
         "make_arbiter(system, 'manual', {}, goal=TaskGoal(source='store_a', target='store_b'))\n"
-        "from atvs_study.control import kinematics, planner, trajectory\n"
-        "kernels = [kinematics._walk, planner._thin, planner._hits, trajectory._closest]\n"
-        "print(before, all(k.compiled is not None for k in kernels), len(jit._kernels))\n"
+        "import numba\n"
+        "from atvs_study.control import kinematics, planner, timing, trajectory\n"
+        "kernels = [kinematics._walk, planner._thin, timing._speed_cap, trajectory._closest]\n"
+        "compiled = all(isinstance(k, numba.core.registry.CPUDispatcher) for k in kernels)\n"
+        "print(before, compiled, all(k.compiled is not None for k in jit._kernels))\n"
     )
-    before, compiled, count = out.split()
-    assert before == "False" and compiled == "True" and int(count) >= 4
+    # each kernel's name in its module is now the compiled function (no stand-in call)
+    assert out.split() == ["False", "True", "True"]
+
+
+def test_kernels_of_a_module_imported_after_the_load_compile_as_it_is_imported() -> None:
+    out = _run(
+        "from atvs_study.control import jit\n"
+        "jit.load()\n"
+        "import numpy as np\n"
+        "from atvs_study.control import planner, timing\n"
+        "s = 0.25 * np.arange(11.0)\n"
+        "d1, _, _ = timing.derivatives(s, np.column_stack([s * s, 3.0 * s]))\n"
+        "kinds = [type(k).__name__ for k in (timing._speed_cap, planner._thin)]\n"
+        "print(*kinds, d1[5, 0], d1[5, 1])\n"
+    )
+    assert out.split() == ["CPUDispatcher", "CPUDispatcher", "2.5", "3.0"]
