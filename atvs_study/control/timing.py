@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
-from atvs_study.control.jit import jitable, kernel
+from atvs_study.control.path_caps import derivatives, smoothed, speed_cap
 from atvs_study.control.tip import TipKinematics
 from sims.base import JointSpec
 
@@ -330,89 +330,6 @@ def stop_acceleration(v: float, d: float, a: float, j: float) -> float:
 _GENERATOR = Ruckig(1)
 
 
-def smoothed(s: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
-    """``x`` (samples along ``s``, rows) averaged over ±``window`` metres of arc length,
-    the ends held: the path as the carrot tracker drives it, its corners rounded over the
-    look-ahead (the timing's derivatives are taken of this, not of the corners)."""
-    if len(s) < 3 or window <= 0:
-        return np.array(x, dtype=float)
-    ds = float(s[1] - s[0])
-    k = max(1, round(window / ds))
-    return _moving_average(np.ascontiguousarray(x, dtype=float), k)
-
-
-# A re-plan times its path every time (`time_path`), so the two loops below run dozens
-# of times a second; in numpy their dozen small-array calls cost more than the physics
-# of a period. Compiled, term for term the numpy they replaced (tests/.../test_timing.py
-# holds them to it): the same sums in the same order, so the same floats.
-@kernel("f8[:, ::1](f8[:, ::1], i8)")
-def _moving_average(x, k):
-    """The mean of each ``2k + 1`` consecutive rows of ``x`` padded with ``k`` copies of
-    its first and of its last row (the ends held), from the running sum of the padded
-    rows as numpy's cumsum adds it (row after row from a row of zeros): each mean is
-    the difference of two running sums over ``2k + 1``."""
-    # held, not reflected: the average bends a path into its end points, which the caps
-    # read as a little curvature there (a straight move is timed ~6 % slower than
-    # ruckig's optimum; reflecting the path through its ends breaks the jerk bound there)
-    n, m = x.shape
-    width = 2 * k + 1
-    run = np.empty((n + 2 * k + 1, m))
-    run[0, :] = 0.0
-    for i in range(n + 2 * k):
-        row = min(max(i - k, 0), n - 1)  # the padded path's row i
-        for j in range(m):
-            run[i + 1, j] = run[i, j] + x[row, j]
-    out = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            out[i, j] = (run[i + width, j] - run[i, j]) / float(width)
-    return out
-
-
-@jitable
-def _gradient(f, h):
-    """``np.gradient(f, h, axis=0)`` (``edge_order=1``): central differences over
-    ``2h`` inside, one-sided ones at the two ends."""
-    n, m = f.shape
-    out = np.empty((n, m))
-    two_h = 2.0 * h
-    for i in range(1, n - 1):
-        for j in range(m):
-            out[i, j] = (f[i + 1, j] - f[i - 1, j]) / two_h
-    for j in range(m):
-        out[0, j] = (f[1, j] - f[0, j]) / h
-        out[n - 1, j] = (f[n - 1, j] - f[n - 2, j]) / h
-    return out
-
-
-@kernel("UniTuple(f8[:, ::1], 3)(f8[:, ::1], f8)")
-def _differences(x, h):
-    """The first, second and third derivatives of the rows of ``x`` sampled every ``h``,
-    each `_gradient` of the one before (np.gradient's, three times over)."""
-    d1 = _gradient(x, h)
-    d2 = _gradient(d1, h)
-    return d1, d2, _gradient(d2, h)
-
-
-def derivatives(s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """First, second and third derivatives of the rows ``x`` along ``s`` (finite
-    differences; zeros for a path too short to have them)."""
-    if len(s) < 2:
-        z = np.zeros_like(x)
-        return z, z, z
-    # evenly spaced samples (every path here is resampled so): the spacing as one number,
-    # which np.gradient handles without the per-sample spacing arithmetic, as
-    # `_differences` does
-    step = np.diff(s)
-    h = float(step[0])
-    if h > 0 and float(np.ptp(step)) <= 1e-9 * h:
-        return _differences(np.ascontiguousarray(x, dtype=float), h)
-    d1 = np.gradient(x, s, axis=0)
-    d2 = np.gradient(d1, s, axis=0)
-    d3 = np.gradient(d2, s, axis=0)
-    return d1, d2, d3
-
-
 # Seven parameters: the joint path (s, q) with the tip's samples, the joints' limits and
 # the automation's three tip caps; grouping the caps would hide which bound reads which.
 def time_path(
@@ -446,37 +363,13 @@ def time_path(
         j_path = np.where(d1 > 1e-9, j_lim / (3.0 * d1), np.inf).min()
         accel = float(min(tip_accel, a_path))
         jerk = float(min(accel / max(swing, 1e-3), j_path))
-        # numpy's cbrt (C's; numba would take a power), the other caps `_speed_cap`
-        jerk_cap = np.cbrt(np.where(d3 > 1e-9, j_lim / (3.0 * d3), np.inf))
-        v = _speed_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel)
+        v = speed_cap(d1, d2, d3, (v_lim, a_lim, j_lim), accel)
         if tip is not None:
             _, p2, _ = derivatives(s, smoothed(s, np.asarray(tip, dtype=float), window))
             kappa = np.linalg.norm(p2, axis=1)
             v = np.minimum(v, np.sqrt(np.where(kappa > 1e-9, tip_accel / kappa, np.inf)))
     v = np.minimum(v, tip_speed)
     return PathTiming(s=s, v_cap=v, accel=accel, jerk=jerk, end_aware=end_aware)
-
-
-@kernel("f8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8)")
-def _speed_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel):
-    """The largest tip speed at each sample that keeps every joint within its shares
-    (`time_path`): ``v/|q′|``, ``√(a/2|q″|)``, ``j/(9|q″|·s̈)`` and ``jerk_cap``
-    (``∛(j/3|q‴|)``), each at infinity where its derivative is below 1e-9 — the least
-    of them over the joints, NaN if any is (as numpy's min and minimum take it)."""
-    n, m = d1.shape
-    out = np.empty(n)
-    for i in range(n):
-        best = np.inf
-        for j in range(m):
-            c1 = v_lim[j] / d1[i, j] if d1[i, j] > 1e-9 else np.inf
-            c2 = math.sqrt(0.5 * a_lim[j] / d2[i, j]) if d2[i, j] > 1e-9 else np.inf
-            den = 9.0 * d2[i, j] * accel
-            c3 = (j_lim[j] / den if den != 0.0 else np.inf) if d2[i, j] > 1e-9 else np.inf
-            for c in (c1, c2, c3, jerk_cap[i, j]):
-                if best == best and (c < best or c != c):
-                    best = c
-        out[i] = best
-    return out
 
 
 def straight_joint_path(

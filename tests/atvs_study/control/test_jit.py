@@ -61,8 +61,8 @@ def test_building_a_trial_loads_every_kernel() -> None:
         "before = 'numba' in sys.modules\n"
         "make_arbiter(system, 'manual', {}, goal=TaskGoal(source='store_a', target='store_b'))\n"
         "import numba\n"
-        "from atvs_study.control import kinematics, planner, timing, trajectory\n"
-        "kernels = [kinematics._walk, planner._thin, timing._speed_cap, trajectory._closest]\n"
+        "from atvs_study.control import kinematics, path_caps, planner, trajectory\n"
+        "kernels = [kinematics._walk, planner._thin, path_caps._speed_cap, trajectory._closest]\n"
         "compiled = all(isinstance(k, numba.core.registry.CPUDispatcher) for k in kernels)\n"
         "print(before, compiled, all(k.compiled is not None for k in jit._kernels))\n"
     )
@@ -75,10 +75,23 @@ def test_kernels_of_a_module_imported_after_the_load_compile_as_it_is_imported()
         "from atvs_study.control import jit\n"
         "jit.load()\n"
         "import numpy as np\n"
-        "from atvs_study.control import planner, timing\n"
+        "from atvs_study.control import path_caps, planner, timing\n"
         "s = 0.25 * np.arange(11.0)\n"
         "d1, _, _ = timing.derivatives(s, np.column_stack([s * s, 3.0 * s]))\n"
-        "kinds = [type(k).__name__ for k in (timing._speed_cap, planner._thin)]\n"
+        "kinds = [type(k).__name__ for k in (path_caps._speed_cap, planner._thin)]\n"
         "print(*kinds, d1[5, 0], d1[5, 1])\n"
     )
     assert out.split() == ["CPUDispatcher", "CPUDispatcher", "2.5", "3.0"]
+
+
+def test_no_kernel_shares_its_module_with_ruckig() -> None:
+    # numba keeps a kernel's module globals alive to the end of the process; ruckig's
+    # (nanobind) objects among them outlive nanobind's check at exit, which prints
+    # "nanobind: leaked ..." after every run that timed a path (`path_caps`)
+    import atvs_study.modes  # noqa: F401  (every kernel module)
+    from atvs_study.control import jit
+
+    for k in jit._kernels:
+        held = {type(v).__module__ for v in k.py_func.__globals__.values()}
+        held |= {getattr(v, "__module__", "") for v in k.py_func.__globals__.values()}
+        assert not any(m.startswith("ruckig") for m in held), k.py_func.__qualname__

@@ -10,13 +10,12 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
+from atvs_study.control.path_caps import _speed_cap, derivatives
 from atvs_study.control.planner import Carried, Planner
 from atvs_study.control.timing import (
     MotionLimits,
     PathTiming,
-    _speed_cap,
     actuator_lag,
-    derivatives,
     generator_time,
     joint_path,
     lower_bound,
