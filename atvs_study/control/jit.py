@@ -11,12 +11,13 @@ The few functions that earn it are compiled with numba, under four rules:
   gives the very same floats, so recorded trials re-simulate exactly. Each kernel has a
   test against the formula it replaces.
 * **Loaded when first needed.** Importing numba and loading the cached kernels costs
-  about 1.2 s of CPU, which a process that never plans (``atvs validate``, ``atvs
-  modes``, ``atvs analyze``) must not pay only because it imports the modes. So numba is
-  imported here, in `load`, and nowhere else: `kernel` and `jitable` just note their
-  function, and `load` compiles every kernel noted so far (or loads it from numba's
-  on-disk cache, ``cache=True``) the first time a kernel is called — or earlier, when
-  the caller asks for it.
+  about 1.1 s of CPU, which a process that never plans (``atvs validate``, ``atvs
+  modes``) must not pay only because it imports the modes. So numba is imported here,
+  in `load`, and nowhere else: `kernel` and `jitable` just note their function, and
+  `load` compiles every kernel noted so far (or loads it from numba's on-disk cache,
+  ``cache=True``) the first time a kernel is called — or earlier, when the caller asks
+  for it. A module imported after the load has its kernels compiled as they are
+  defined, so a `jitable` stands above the kernels that call it.
 * **Loaded before the first control period.** Kernels carry their signature, so `load`
   compiles them whole, never inside a call; `atvs_study.modes.make_arbiter` calls it
   while it builds a trial, so no trial's control period waits for numba.
