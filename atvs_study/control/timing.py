@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
+from atvs_study.control.path_caps import derivatives, smoothed, speed_cap
 from atvs_study.control.tip import TipKinematics
 from sims.base import JointSpec
 
@@ -329,39 +330,6 @@ def stop_acceleration(v: float, d: float, a: float, j: float) -> float:
 _GENERATOR = Ruckig(1)
 
 
-def smoothed(s: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
-    """``x`` (samples along ``s``, rows) averaged over ±``window`` metres of arc length,
-    the ends held: the path as the carrot tracker drives it, its corners rounded over the
-    look-ahead (the timing's derivatives are taken of this, not of the corners)."""
-    if len(s) < 3 or window <= 0:
-        return np.array(x, dtype=float)
-    ds = float(s[1] - s[0])
-    k = max(1, round(window / ds))
-    # the ends held: the average bends a path into its end points, which the caps read
-    # as a little curvature there (a straight move is timed ~6 % slower than ruckig's
-    # optimum; reflecting the path through its ends instead breaks the jerk bound there)
-    pad = np.concatenate([np.repeat(x[:1], k, 0), x, np.repeat(x[-1:], k, 0)])
-    c = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), pad]), axis=0)
-    return (c[2 * k + 1 :] - c[: -2 * k - 1]) / (2 * k + 1)
-
-
-def derivatives(s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """First, second and third derivatives of the rows ``x`` along ``s`` (finite
-    differences; zeros for a path too short to have them)."""
-    if len(s) < 2:
-        z = np.zeros_like(x)
-        return z, z, z
-    # evenly spaced samples (every path here is resampled so): the spacing as one number,
-    # which np.gradient handles without the per-sample spacing arithmetic
-    step = np.diff(s)
-    h = float(step[0])
-    grid = h if h > 0 and float(np.ptp(step)) <= 1e-9 * h else s
-    d1 = np.gradient(x, grid, axis=0)
-    d2 = np.gradient(d1, grid, axis=0)
-    d3 = np.gradient(d2, grid, axis=0)
-    return d1, d2, d3
-
-
 # Seven parameters: the joint path (s, q) with the tip's samples, the joints' limits and
 # the automation's three tip caps; grouping the caps would hide which bound reads which.
 def time_path(
@@ -395,13 +363,7 @@ def time_path(
         j_path = np.where(d1 > 1e-9, j_lim / (3.0 * d1), np.inf).min()
         accel = float(min(tip_accel, a_path))
         jerk = float(min(accel / max(swing, 1e-3), j_path))
-        caps = [
-            np.where(d1 > 1e-9, v_lim / d1, np.inf),
-            np.sqrt(np.where(d2 > 1e-9, 0.5 * a_lim / d2, np.inf)),
-            np.where(d2 > 1e-9, j_lim / (9.0 * d2 * accel), np.inf),
-            np.cbrt(np.where(d3 > 1e-9, j_lim / (3.0 * d3), np.inf)),
-        ]
-        v = np.minimum.reduce([c.min(axis=1) for c in caps])
+        v = speed_cap(d1, d2, d3, (v_lim, a_lim, j_lim), accel)
         if tip is not None:
             _, p2, _ = derivatives(s, smoothed(s, np.asarray(tip, dtype=float), window))
             kappa = np.linalg.norm(p2, axis=1)
