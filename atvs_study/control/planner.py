@@ -62,10 +62,29 @@ _EPS = 1e-3  # corners sit this far outside the grown boxes, so face-hugging edg
 
 @dataclass(frozen=True, kw_only=True)
 class Carried:
-    """The body hanging below the controlled point: a box ``below`` tall, ``radius`` wide."""
+    """The body hanging below the controlled point: a box ``below`` tall, ``radius`` wide.
+
+    With ``half_length`` > 0 it can also be planned as what a held log is: the segment
+    of the log's axis, ``half_length`` either side of the point below the tip and turned
+    to the yaw the plan gives each sample (`Planner.plan`'s ``yaw``), grown by
+    ``log_radius`` — together with the disc of ``radius`` (the grapple), a column
+    ``below`` tall. ``yaw_tol`` (rad) is how far the executed yaw may stray from the
+    planned one: the segment is grown by ``half_length · yaw_tol`` (the farthest its end
+    moves), so the clearance holds for any yaw within it. Where no yaw is given the
+    body is the disc that holds the log at any yaw (`disc`)."""
 
     below: float = 0.0
     radius: float = 0.0
+    half_length: float = 0.0
+    log_radius: float = 0.0
+    yaw_tol: float = 0.0
+
+    @property
+    def disc(self) -> Carried:
+        """The body as planned without a yaw: the disc that holds the log at any yaw."""
+        if self.half_length <= 0:
+            return self
+        return Carried(below=self.below, radius=max(self.radius, self.half_length))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,6 +121,30 @@ class Plan:
     kind: str  # "straight", "smooth", "lift", "graph", "via", "fallback"
     ok: bool  # every segment keeps the clearance
     travel_height: float  # highest z of the path
+    # the carried log's yaw (rad, about the vertical) at the start and at the end when
+    # the path was planned for the oriented log (`Carried.half_length`): along the path
+    # it turns in proportion to the horizontal distance covered (`yaw_at`); None: planned
+    # for the disc, any yaw
+    yaw: tuple[float, float] | None = None
+
+    @cached_property
+    def _horizontal(self) -> np.ndarray:
+        """Cumulative horizontal length at each way point (read-only)."""
+        d = np.hypot(*np.diff(self.points[:, :2], axis=0).T)
+        h = np.concatenate(([0.0], np.cumsum(d)))
+        h.flags.writeable = False
+        return h
+
+    def yaw_at(self, s: float) -> float:
+        """The planned yaw at arc length ``s`` along the path (`yaw_schedule`)."""
+        assert self.yaw is not None
+        return float(yaw_schedule(self.cum, self._horizontal, self.yaw[0], self.yaw[1], s)[0])
+
+    def yaw_rate(self, s: float) -> float:
+        """d(yaw)/ds at arc length ``s`` (rad per metre of path): the turn per metre of
+        horizontal travel times the horizontal share of the segment at ``s``."""
+        assert self.yaw is not None
+        return float(yaw_schedule(self.cum, self._horizontal, self.yaw[0], self.yaw[1], s)[1])
 
     @cached_property
     def cum(self) -> np.ndarray:
@@ -138,6 +181,7 @@ class Planner:
         return lo, hi
 
     def _grown(self, body: Carried) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        body = body.disc
         if body not in self._cache:
             c = self.config.clearance
             r = body.radius + c
@@ -158,7 +202,20 @@ class Planner:
         lo, hi, _ = self._grown(body)
         return not bool(_hits(a[None], b[None], lo, hi).any())
 
-    def path_clear(self, path: np.ndarray, body: Carried = Carried()) -> bool:
+    def path_clear(
+        self,
+        path: np.ndarray,
+        body: Carried = Carried(),
+        *,
+        yaw: tuple[float, float] | None = None,
+    ) -> bool:
+        """Whether ``path`` keeps the clearance for ``body``: as a disc, or with ``yaw``
+        (and a ``half_length``) as the log turned along the path (`yaw_schedule`),
+        sampled every ``_CHECK_STEP`` metres (`_oriented_clear`)."""
+        if yaw is not None and body.half_length > 0:
+            pts = np.ascontiguousarray(path, dtype=float)
+            args = _oriented_args(body, self.config)
+            return bool(_oriented_clear(pts, yaw[0], yaw[1], self._lo, self._hi, *args))
         lo, hi, _ = self._grown(body)
         return not bool(_hits(path[:-1], path[1:], lo, hi).any())
 
@@ -171,8 +228,14 @@ class Planner:
         *,
         slew: float | None = None,
         lift_off: bool = True,
+        yaw: tuple[float, float] | None = None,
     ) -> Plan:
         """A collision-free polyline from ``start`` to ``goal`` (both clipped to the workspace).
+
+        ``yaw``: the carried log's yaw now and at the goal, for a body with a
+        ``half_length``: the smooth move is then planned for the log turned along the
+        path (`_plan_oriented`, `Plan.yaw`), and for the disc when that finds no clear
+        move (or the style is not smooth).
 
         ``slew``: the slew joint's angle now, for a scene with a `SlewColumn`: moves are
         then swung around the column the way the slew range allows (`_around_column`).
@@ -180,6 +243,10 @@ class Planner:
         ground); False for a path re-planned from a tip already under way.
         """
         start, goal = self.clip(start), self.clip(goal)
+        if yaw is not None and body.half_length > 0 and self.config.style == "smooth":
+            oriented = self._plan_oriented(start, goal, body, yaw, slew, lift_off)
+            if oriented is not None:
+                return oriented
         lo, hi, corners = self._grown(body)
         s_top, s_ok = self._portal(start, lo, hi)
         g_top, g_ok = self._portal(goal, lo, hi)
@@ -243,6 +310,102 @@ class Planner:
         second = self.plan(via, goal, body, slew=at_via, lift_off=False)
         pts = np.vstack([first.points, second.points[1:]])
         return self._make(pts, "via", first.ok and second.ok)
+
+    # -- the oriented log --------------------------------------------------------------
+    def _plan_oriented(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        body: Carried,
+        yaw: tuple[float, float],
+        slew: float | None,
+        lift_off: bool,
+    ) -> Plan | None:
+        """The smooth move (`_smooth`'s route and height profile) for the log at its
+        planned yaw, which turns from ``yaw[0]`` to ``yaw[1]`` in proportion to the
+        horizontal distance covered (`yaw_schedule`): vertical stretches — leaving the
+        start, the portal down into the bunk — keep their yaw. A person carrying a long
+        log turns it to pass between posts; the disc of its half length (what the plan
+        must assume when the yaw is unknown) is far more than its footprint except
+        broadside. None when this finds no clear move: the caller plans for the disc.
+
+        The result is checked once more, sampled finely along its own yaw schedule
+        (`_oriented_clear`), since thinning and the schedule's exact split of the turn
+        differ slightly from the route the heights were computed on."""
+        y0, y1 = yaw
+        s_top, s_ok = self._oriented_portal(start, y0, body)
+        g_top, g_ok = self._oriented_portal(goal, y1, body)
+        if not (s_ok and g_ok):
+            return None
+        head = [start] if s_top is None else [start, s_top]
+        tail = [goal] if g_top is None else [g_top, goal]
+        a, b = head[-1], tail[0]
+        candidates: list[tuple[np.ndarray, str, tuple[float, ...]]] = []
+        if np.hypot(*(b[:2] - a[:2])) > 1e-6:
+            up = np.array([0.0, 0.0, self.config.approach])
+            if s_top is None and lift_off:
+                head.append(self.clip(a + up))
+            if g_top is None:
+                tail.insert(0, self.clip(b + up))
+            a, b = head[-1], tail[0]
+            cfg = self.config
+            xy = self._route(a, b, slew)
+            u = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))))
+            f = u / u[-1] if u[-1] > 0 else np.zeros_like(u)
+            yaws = y0 + f * (y1 - y0)
+            # between two samples the body is within half a step and half the turn of
+            # one of them: the heights are first those the samples need, and grown by
+            # that only when the path between them does not keep the clearance (grown
+            # at once, the log's end 0.19 m from the gate at the place would lift the
+            # whole approach over the gate)
+            grow = 0.5 * np.diff(u) + 0.5 * body.half_length * np.abs(np.diff(yaws))
+            grow = np.maximum(np.append(grow, 0.0), np.insert(grow, 0, 0.0))
+            for g in (np.zeros_like(grow), grow):
+                need = _need_oriented(xy, yaws, g, self._lo, self._hi, *_oriented_args(body, cfg))
+                z = _height_profile(u, need, a[2], b[2], cfg.grade, cfg.crest)
+                if cfg.bridge:
+                    z = bridged(u, z)
+                if z.max() > self._ws_hi[2] + 1e-9:
+                    return None
+                full = np.vstack([*head[:-1], a, np.column_stack([xy, z]), b, *tail[1:]])
+                candidates.append((full, "smooth", (cfg.tolerance, 0.25 * cfg.tolerance, 0.0)))
+        else:
+            candidates.append((np.array([*head, *tail]), "straight", (0.0,)))
+        for full, kind, tols in candidates:
+            full = np.ascontiguousarray(full)
+            for tol in tols:
+                # thinned as far as the clearance allows: a thinned path may cut a crest
+                # by up to ``tol``, so it is checked, and thinned less when it does not
+                pts = _simplify(full[_thin(full, tol, _NO_BOX, _NO_BOX)] if tol > 0 else full)
+                # the portals are checked as `_portal`'s are (their column against the
+                # real obstacles): the log is lowered into the bunk between the stakes
+                inner = pts[int(s_top is not None) : len(pts) - int(g_top is not None)]
+                if len(inner) < 2 or self.path_clear(inner, body, yaw=yaw):
+                    top = float(pts[:, 2].max())
+                    return Plan(points=pts, kind=kind, ok=True, travel_height=top, yaw=yaw)
+        return None
+
+    def _oriented_portal(
+        self, p: np.ndarray, yaw: float, body: Carried
+    ) -> tuple[np.ndarray | None, bool]:
+        """`_portal` for the oriented log at ``yaw``: the point straight above ``p`` where
+        the log clears what its footprint overlaps (None when ``p`` is clear already)."""
+        top = p.copy()
+        args = _oriented_args(body, self.config)
+        for _ in range(len(self._lo) + 1):
+            over = _oriented_over(top, yaw, self._lo, self._hi, *args)
+            if not math.isfinite(over):
+                break
+            top[2] = over + _EPS
+        else:  # pragma: no cover - bounded by the number of boxes
+            return None, False
+        if top[2] == p[2]:
+            return None, True
+        if top[2] > self._ws_hi[2] + 1e-9:
+            return None, False
+        # the column itself must keep the clearance from the real obstacles (`_portal`)
+        c = self.config.clearance
+        return top, not bool(_hits(p[None], top[None], self._lo - c, self._hi + c).any())
 
     # -- the blended move --------------------------------------------------------------
     def _smooth(
@@ -425,6 +588,193 @@ class Planner:
             out.append(nodes[k])
             k = int(prev[k])
         return out[::-1]
+
+
+# -- the oriented log's footprint ----------------------------------------------------------
+
+_NO_BOX = np.zeros((0, 3))
+_CHECK_STEP = 0.02  # m between the samples of the final clear-path check of an oriented log
+
+
+def _oriented_args(
+    body: Carried, cfg: PlannerConfig
+) -> tuple[float, float, float, float, float, float]:
+    """The body's footprint as the oriented kernels take it: the disc's radius, the
+    log's half length and radius, how far its end swings sideways within the yaw
+    tolerance (`Carried.yaw_tol`), the column's height and the clearance."""
+    wide = body.half_length * math.sin(min(body.yaw_tol, math.pi / 2))
+    return body.radius, body.half_length, body.log_radius, wide, body.below, cfg.clearance
+
+
+def yaw_schedule(
+    cum: np.ndarray, horizontal: np.ndarray, y0: float, y1: float, s: float
+) -> tuple[float, float]:
+    """The yaw at arc length ``s`` of a path with cumulative lengths ``cum`` (3-D) and
+    ``horizontal`` (plan view) at its way points, and d(yaw)/ds there: the log turns from
+    ``y0`` to ``y1`` in proportion to the horizontal distance covered, so it keeps its
+    yaw while the path only rises or descends. A path without horizontal travel turns
+    along its length."""
+    s = min(max(float(s), 0.0), float(cum[-1]))
+    k = int(min(max(np.searchsorted(cum, s, side="right") - 1, 0), len(cum) - 2))
+    seg = float(cum[k + 1] - cum[k])
+    t = (s - float(cum[k])) / seg if seg > 0 else 0.0
+    total = float(horizontal[-1])
+    if total > 1e-9:
+        h = float(horizontal[k]) + t * float(horizontal[k + 1] - horizontal[k])
+        rate = (
+            (y1 - y0) / total * (float(horizontal[k + 1] - horizontal[k]) / seg if seg > 0 else 0.0)
+        )
+        return y0 + (y1 - y0) * h / total, rate
+    length = float(cum[-1])
+    if length <= 0:
+        return y1, 0.0
+    return y0 + (y1 - y0) * s / length, (y1 - y0) / length
+
+
+@jitable
+def _rect_gap(px, py, x0, y0, x1, y1):
+    """Plan-view distance from the point (px, py) to the rectangle x0..x1 × y0..y1."""
+    dx = max(x0 - px, 0.0, px - x1)
+    dy = max(y0 - py, 0.0, py - y1)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@jitable
+def _point_segment(px, py, ax, ay, bx, by):
+    """Plan-view distance from (px, py) to the segment a–b."""
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    t = 0.0 if dd == 0 else min(max(((px - ax) * dx + (py - ay) * dy) / dd, 0.0), 1.0)
+    ex, ey = ax + t * dx - px, ay + t * dy - py
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@jitable
+def _segment_rect_gap(ax, ay, bx, by, x0, y0, x1, y1):
+    """Plan-view distance from the segment a–b to the rectangle x0..x1 × y0..y1: 0 when
+    they meet (slab test), otherwise attained at an end of the segment or a corner of
+    the rectangle (two disjoint convex polygons)."""
+    enter, leave = 0.0, 1.0
+    meets = True
+    for p, d, lo, hi in ((ax, bx - ax, x0, x1), (ay, by - ay, y0, y1)):
+        if d == 0:
+            if p < lo or p > hi:
+                meets = False
+        else:
+            t1, t2 = (lo - p) / d, (hi - p) / d
+            enter = max(enter, min(t1, t2))
+            leave = min(leave, max(t1, t2))
+    if meets and enter <= leave:
+        return 0.0
+    gap = min(_rect_gap(ax, ay, x0, y0, x1, y1), _rect_gap(bx, by, x0, y0, x1, y1))
+    for cx, cy in ((x0, y0), (x0, y1), (x1, y0), (x1, y1)):
+        gap = min(gap, _point_segment(cx, cy, ax, ay, bx, by))
+    return gap
+
+
+@jitable
+def _footprint_gap(x, y, yaw, lo, hi, radius, half, rlog, wide):
+    """Plan-view gap between the body below the tip at (x, y) — the disc of ``radius``
+    and the log along ``yaw``, ``half`` either side, ``rlog`` thick — and the box lo..hi.
+    Within a yaw tolerance the log sweeps a rectangle ``half`` long either side and
+    ``wide`` (= half · sin tol) to each side of its axis, never longer: it is taken as
+    five parallel axes across that width, each grown by a quarter of it (every point of
+    the rectangle is that near one of them)."""
+    gap = _rect_gap(x, y, lo[0], lo[1], hi[0], hi[1]) - radius
+    if half > 0:
+        c, s = math.cos(yaw), math.sin(yaw)
+        ux, uy = half * c, half * s
+        n = 5 if wide > 0 else 1
+        for k in range(n):
+            off = 0.0 if n == 1 else wide * (k - 2) / 2.0
+            ox, oy = -s * off, c * off
+            g = _segment_rect_gap(
+                x + ox - ux, y + oy - uy, x + ox + ux, y + oy + uy, lo[0], lo[1], hi[0], hi[1]
+            )
+            gap = min(gap, g - rlog - 0.25 * wide)
+    return gap
+
+
+@kernel("f8[::1](f8[:, :], f8[::1], f8[::1], f8[:, :], f8[:, :], f8, f8, f8, f8, f8, f8)")
+def _need_oriented(xy, yaw, grow, lo, hi, radius, half, rlog, wide, below, clearance):
+    """`_need_height` for the oriented log: at each route sample, just over the highest
+    obstacle (its top + clearance + the column's height) that the body's footprint at the
+    sample's yaw, grown by ``grow`` (what lies between samples), comes within the
+    clearance of; the neighbours' too, as in `_need_height`. −inf where none does."""
+    n = xy.shape[0]
+    top = np.full(n, -np.inf)
+    for i in range(n):
+        for m in range(lo.shape[0]):
+            gap = _footprint_gap(xy[i, 0], xy[i, 1], yaw[i], lo[m], hi[m], radius, half, rlog, wide)
+            if gap < clearance + grow[i]:
+                top[i] = max(top[i], hi[m, 2] + clearance + below + 2 * _EPS)
+    need = top.copy()
+    for i in range(n):
+        if i + 1 < n:
+            need[i] = max(need[i], top[i + 1])
+        if i > 0:
+            need[i] = max(need[i], top[i - 1])
+    return need
+
+
+@kernel("f8(f8[::1], f8, f8[:, :], f8[:, :], f8, f8, f8, f8, f8, f8)")
+def _oriented_over(p, yaw, lo, hi, radius, half, rlog, wide, below, clearance):
+    """The height the tip at ``p`` must rise to so that the oriented body clears every
+    box it is within the clearance of (column ``below`` under the tip against each box
+    grown by the clearance) — −inf when none is."""
+    top = -np.inf
+    for m in range(lo.shape[0]):
+        if not (p[2] - below < hi[m, 2] + clearance and p[2] > lo[m, 2] - clearance):
+            continue
+        if _footprint_gap(p[0], p[1], yaw, lo[m], hi[m], radius, half, rlog, wide) < clearance:
+            top = max(top, hi[m, 2] + clearance + below)
+    return top
+
+
+@kernel("b1(f8[:, ::1], f8, f8, f8[:, :], f8[:, :], f8, f8, f8, f8, f8, f8)")
+def _oriented_clear(pts, y0, y1, lo, hi, radius, half, rlog, wide, below, clearance):
+    """Whether the path ``pts`` keeps the clearance for the oriented body along its yaw
+    schedule (`yaw_schedule`), sampled every ``_CHECK_STEP`` m; each sample's test is
+    grown by what lies between it and the next, so the whole path is covered."""
+    k = pts.shape[0]
+    hor = np.zeros(k)
+    cum = np.zeros(k)
+    for j in range(1, k):
+        dx, dy, dz = pts[j, 0] - pts[j - 1, 0], pts[j, 1] - pts[j - 1, 1], pts[j, 2] - pts[j - 1, 2]
+        hor[j] = hor[j - 1] + math.sqrt(dx * dx + dy * dy)
+        cum[j] = cum[j - 1] + math.sqrt(dx * dx + dy * dy + dz * dz)
+    total_h, total = hor[k - 1], cum[k - 1]
+    for j in range(k - 1):
+        seg = cum[j + 1] - cum[j]
+        n = max(1, math.ceil(seg / _CHECK_STEP))
+        for i in range(n + 1):
+            t = i / n
+            x = pts[j, 0] + t * (pts[j + 1, 0] - pts[j, 0])
+            y = pts[j, 1] + t * (pts[j + 1, 1] - pts[j, 1])
+            z = pts[j, 2] + t * (pts[j + 1, 2] - pts[j, 2])
+            if total_h > 1e-9:
+                f = (hor[j] + t * (hor[j + 1] - hor[j])) / total_h
+                df = (hor[j + 1] - hor[j]) / n / total_h
+            elif total > 0:
+                f = (cum[j] + t * seg) / total
+                df = seg / n / total
+            else:
+                f, df = 1.0, 0.0
+            yaw = y0 + f * (y1 - y0)
+            # what lies between samples is within half a sample's climb of this one's
+            # height, and within half its horizontal travel and half its turn's swing
+            # of the log's end of its footprint
+            rise = 0.5 * abs(pts[j + 1, 2] - pts[j, 2]) / n
+            grow = 0.5 * (hor[j + 1] - hor[j]) / n + 0.5 * half * abs(y1 - y0) * df
+            for m in range(lo.shape[0]):
+                if not (
+                    z - below - rise < hi[m, 2] + clearance and z + rise > lo[m, 2] - clearance
+                ):
+                    continue
+                gap = _footprint_gap(x, y, yaw, lo[m], hi[m], radius, half, rlog, wide)
+                if gap < clearance + grow:
+                    return False
+    return True
 
 
 @jitable

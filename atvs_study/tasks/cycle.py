@@ -100,6 +100,12 @@ class TaskConfig:
     # the planner bridges the valleys of a smooth move's height profile (`PlannerConfig.
     # bridge`); False: cycle_version 1 to 4
     bridge: bool = True
+    # with a log held, the to_place leg is planned for the log as it is — its axis at
+    # the yaw the rotator turns it to along the path (`Carried.half_length`,
+    # `Plan.yaw`) — and the rotator follows that yaw; False: the disc of half its
+    # length, the rotator turning to the place's yaw at once (cycle_version 1 to 5)
+    oriented: bool = True
+    yaw_tol: float = 0.05  # rad the executed yaw may stray from the planned one (planned for)
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -278,7 +284,8 @@ class WorkCycle:
             if err is not None:
                 i = int(self._rot[0])
                 limit = self.config.rotator_speed * self.spec.joints[i].speed_limit
-                qd[i] = min(max(self.config.rotator_gain * err, -limit), limit)  # np.clip
+                ff = self._yaw_feedforward(obs)
+                qd[i] = min(max(self.config.rotator_gain * err + ff, -limit), limit)  # np.clip
         if self.config.automate_grip and self._claw.size:
             for i in self._claw:
                 v = self.spec.joints[i].speed_limit
@@ -291,6 +298,17 @@ class WorkCycle:
                 elif state == "release":
                     qd[i] = v if obs.claw_opening < 0.98 else 0.0
         return qd
+
+    def _yaw_feedforward(self, obs: Observation) -> float:
+        """Rotator speed (rad/s) that turns the held log at its planned yaw's rate along
+        the leg (`Plan.yaw_rate` × the timed speed) less what the slew turns it by: the
+        proportional term alone would trail a turning reference by rate / gain (0.1 rad
+        at the forwarder's turn, 0.17 m at the end of a 3.3 m log)."""
+        leg = self._leg
+        if self._state != "to_place" or leg is None or leg.plan.yaw is None:
+            return 0.0
+        slew = 0.0 if self._slew_joint is None else float(obs.qd[self._slew_joint])
+        return leg.plan.yaw_rate(leg.s) * leg.speed - slew
 
     def _rotator_error(self, obs: Observation) -> float | None:
         """How far (rad) the rotator still has to turn the grapple to fit, None when
@@ -341,7 +359,10 @@ class WorkCycle:
         # from a tip under way: no lift-off (re-planned every period, a path that began
         # with one would brake for its corner every period)
         if via is None:
-            plan = self.planner.plan(obs.tip, leg.target, leg.body, slew=slew, lift_off=False)
+            yaw = self._yaw_span(obs) if leg.body.half_length > 0 else None
+            plan = self.planner.plan(
+                obs.tip, leg.target, leg.body, slew=slew, lift_off=False, yaw=yaw
+            )
         else:
             via = self.planner.clip(via)
             plan = self.planner.plan_via(
@@ -403,9 +424,24 @@ class WorkCycle:
             r = self._radius(held)
             half = 0.5 * self._length(held)
             target = self._place_point(obs, held) + up
-            body = Carried(below=hang + r + cfg.grapple_below, radius=max(half, cfg.grapple_radius))
+            below = hang + r + cfg.grapple_below
+            if self._oriented():
+                body = Carried(
+                    below=below,
+                    radius=cfg.grapple_radius,
+                    half_length=half,
+                    log_radius=r,
+                    yaw_tol=cfg.yaw_tol,
+                )
+            else:
+                body = Carried(below=below, radius=max(half, cfg.grapple_radius))
         plan = self.planner.plan(
-            obs.tip, target, body, slew=self._slew_angle(obs), lift_off=self._lift_off(obs)
+            obs.tip,
+            target,
+            body,
+            slew=self._slew_angle(obs),
+            lift_off=self._lift_off(obs),
+            yaw=self._yaw_span(obs) if body.half_length > 0 else None,
         )
         self._versions += 1
         return Leg(
@@ -417,6 +453,23 @@ class WorkCycle:
             phase=_phase(plan.points, 0.0),
             timing=self._time(plan.points, obs),
         )
+
+    def _oriented(self) -> bool:
+        """Whether a held log is planned at its yaw: the task turns it (a rotator)."""
+        return self.config.oriented and bool(self._rot.size)
+
+    def _yaw_span(self, obs: Observation) -> tuple[float, float]:
+        """The held log's yaw now and the yaw it is to be placed at: the place's axis,
+        the way round the rotator turns it to (`_rotator_error` at the place)."""
+        current = self._current_axis(obs)
+        i = int(self._rot[0])
+        j = self.spec.joints[i]
+        axis = rotate(obs.grapple_quat, self.frame.rotator_axis)
+        err = within_limits(
+            axis_error(axis, current, self._place_axis()), obs.q[i], j.lower, j.upper
+        )
+        y0 = float(np.arctan2(current[1], current[0]))
+        return y0, y0 + err
 
     def _lift_off(self, obs: Observation) -> bool:
         """Whether a new leg leaves the tip vertically (the planner's ``approach``): with
@@ -663,7 +716,15 @@ class WorkCycle:
             if self._pick_log < 0 or self._pick_log >= len(obs.log_quat):
                 return None
             return rotate(obs.log_quat[self._pick_log], self.frame.log_axis)
-        # the long horizontal axis of the target region
+        leg = self._leg
+        if self._state == "to_place" and leg is not None and leg.plan.yaw is not None:
+            # the yaw the leg was planned for at the progress now (`Plan.yaw_at`)
+            yaw = leg.plan.yaw_at(leg.s)
+            return np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        return self._place_axis()
+
+    def _place_axis(self) -> np.ndarray:
+        """The long horizontal axis of the target region: how a log is placed."""
         h = np.asarray(self.target.half_size, dtype=float)
         return np.array([1.0, 0.0, 0.0]) if h[0] >= h[1] else np.array([0.0, 1.0, 0.0])
 
