@@ -39,7 +39,15 @@ profile ran the forwarder's first leg 0.7 m down toward the cab and 0.5 m up aga
 the engine, two bends the timing slowed for; held at height, that leg takes 12.1 s
 instead of 15.2 s and the pilot's cycle 27.9 s instead of 31.9 s (the loader's moves,
 lifts out of one store and into the other, have no valley and run as before). Version
-1 is the cycle
+6 (not yet the default) plans the held log as what it is instead of the disc of half its
+length: its axis at the yaw the rotator turns it to along the path (`Carried.
+half_length`, `Plan.yaw`), turned in proportion to the horizontal distance covered, and
+the rotator follows that yaw (the planned rate fed forward, less the slew's). The
+forwarder's to_place leg takes 11.7 s instead of 13.0 s; on the hydraulic drive the
+grapple's swing during the descent into the bunk (4–5°) brings the log's end to 0.12 m
+of the front gate, inside the 0.15 m clearance (version 5: 0.147 m), which is why it is
+not the default. The loader's log, in its plane, has no yaw to plan: it runs as 5.
+Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.
 """

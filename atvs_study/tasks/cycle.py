@@ -284,8 +284,11 @@ class WorkCycle:
             if err is not None:
                 i = int(self._rot[0])
                 limit = self.config.rotator_speed * self.spec.joints[i].speed_limit
+                cmd = self.config.rotator_gain * err
                 ff = self._yaw_feedforward(obs)
-                qd[i] = min(max(self.config.rotator_gain * err + ff, -limit), limit)  # np.clip
+                if ff != 0.0:  # (only then: versions before 6 compute as they did)
+                    cmd += ff
+                qd[i] = min(max(cmd, -limit), limit)  # np.clip
         if self.config.automate_grip and self._claw.size:
             for i in self._claw:
                 v = self.spec.joints[i].speed_limit
@@ -455,8 +458,13 @@ class WorkCycle:
         )
 
     def _oriented(self) -> bool:
-        """Whether a held log is planned at its yaw: the task turns it (a rotator)."""
-        return self.config.oriented and bool(self._rot.size)
+        """Whether a held log is planned at its yaw: the task turns it about the vertical
+        (a rotator whose axis is the hanging grapple's vertical). The loader's rotator
+        tilts the log in the crane's plane, where it has no yaw: planned as before."""
+        if not (self.config.oriented and self._rot.size):
+            return False
+        ax = np.abs(np.asarray(self.frame.rotator_axis, dtype=float))
+        return bool(ax[2] > 0.999 * float(np.linalg.norm(ax)))
 
     def _yaw_span(self, obs: Observation) -> tuple[float, float]:
         """The held log's yaw now and the yaw it is to be placed at: the place's axis,

@@ -7,6 +7,7 @@ import pytest
 
 from atvs_study.control.planner import (
     Carried,
+    Plan,
     Planner,
     PlannerConfig,
     _height_profile,
@@ -566,3 +567,140 @@ def test_compiled_route_heights_and_inside_are_bit_identical_to_numpy() -> None:
         p = np.vstack([rng.uniform(-3.0, 3.0, (20, 3)), lo, hi])  # on the faces: not inside
         want_in = np.all((p[:, None, :] > lo[None]) & (p[:, None, :] < hi[None]), axis=2)
         np.testing.assert_array_equal(_inside(p, lo, hi), want_in)
+
+
+# -- the oriented log (cycle_version 6) ---------------------------------------------------
+
+
+def capsule_gaps(a: np.ndarray, b: np.ndarray, radius: float, box: Box) -> np.ndarray:
+    """Exact Euclidean gaps between logs (axes a[i]–b[i], ``radius`` thick) and a box: the
+    distance to a box is convex along a segment, so a ternary search finds its least."""
+    lo, hi = np.zeros(len(a)), np.ones(len(a))
+    c, h = np.asarray(box.center), np.asarray(box.half_size)
+
+    def dist(t: np.ndarray) -> np.ndarray:
+        p = a + t[:, None] * (b - a)
+        return np.linalg.norm(np.maximum(np.abs(p - c) - h, 0.0), axis=1)
+
+    for _ in range(80):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        left = dist(m1) <= dist(m2)
+        hi, lo = np.where(left, m2, hi), np.where(left, lo, m1)
+    best = np.minimum(np.minimum(dist(np.zeros(len(a))), dist(np.ones(len(a)))), dist(lo))
+    return best - radius
+
+
+def log_along(plan, body: Carried, radius: float, step: float = 0.02):
+    """The planned path sampled every ``step`` m: tip points and the planned yaw there."""
+    s = np.linspace(0.0, plan.cum[-1], max(2, int(np.ceil(plan.cum[-1] / step)) + 1))
+    tips = np.array([np.interp(s, plan.cum, plan.points[:, k]) for k in range(3)]).T
+    yaws = np.array([plan.yaw_at(x) for x in s])
+    return s, tips, yaws
+
+
+def assert_log_keeps_clear(
+    plan, body: Carried, radius: float, scene: Scene, clearance: float, hang: float
+):
+    """The log's capsule — its real length and radius at the planned yaw — held at the
+    grapple ``hang`` below the tip, or up to 0.2 m above or below it, keeps ``clearance``
+    from every obstacle."""
+    _, tips, yaws = log_along(plan, body, radius)
+    axis = np.column_stack([np.cos(yaws), np.sin(yaws), np.zeros_like(yaws)])
+    worst = np.inf
+    for drop in (hang - 0.2, hang, hang + 0.2):
+        centre = tips - np.array([0.0, 0.0, drop])
+        a, b = centre - body.half_length * axis, centre + body.half_length * axis
+        for box in scene.obstacles:
+            worst = min(worst, float(capsule_gaps(a, b, radius, box).min()))
+    assert worst >= clearance - 1e-6, worst
+    return tips
+
+
+def test_an_oriented_log_fits_a_gap_the_disc_does_not():
+    """Two walls across the whole workspace, as high as it, 1 m apart: a 3 m log carried
+    along its axis passes between them (0.25 m a side from its axis), the disc of its half
+    length (1.5 m) cannot, nor the log carried broadside."""
+    walls = (
+        Box(name="left", center=(0.0, 1.5, 1.0), half_size=(0.1, 1.0, 1.0)),
+        Box(name="right", center=(0.0, -1.5, 1.0), half_size=(0.1, 1.0, 1.0)),
+    )
+    scene = Scene(
+        regions=(),
+        obstacles=walls,
+        workspace=Box(name="workspace", center=(0.0, 0.0, 1.0), half_size=(4.0, 2.5, 1.0)),
+    )
+    clearance, radius = 0.15, 0.1
+    body = Carried(below=0.3, radius=0.2, half_length=1.5, log_radius=radius, yaw_tol=0.02)
+    planner = Planner(scene, PlannerConfig(clearance=clearance))
+    start, goal = np.array([-3.0, 0.0, 1.5]), np.array([3.0, 0.0, 1.5])
+    assert not planner.plan(start, goal, body).ok  # no yaw: the disc
+    assert not planner.plan(start, goal, body.disc).ok
+    broadside = planner.plan(start, goal, body, yaw=(np.pi / 2, np.pi / 2))
+    assert broadside.yaw is None and not broadside.ok
+    along = planner.plan(start, goal, body, yaw=(0.0, 0.0))
+    assert along.ok and along.yaw == (0.0, 0.0)
+    np.testing.assert_allclose(along.points[[0, -1]], [start, goal])
+    assert_log_keeps_clear(along, body, radius, scene, clearance, hang=0.1)
+    # turned a quarter turn on the way it is broadside in the gap: no oriented move
+    assert planner.plan(start, goal, body, yaw=(0.0, np.pi)).yaw is None
+
+
+def test_the_yaw_turns_with_the_horizontal_distance_and_holds_while_the_path_rises():
+    plan = Planner(Scene(regions=(), obstacles=(), workspace=Box(
+        name="w", center=(0.0, 0.0, 2.0), half_size=(5.0, 5.0, 2.0))))._make(
+        np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0], [4.0, 0.0, 2.0], [4.0, 0.0, 1.0]]),
+        "smooth", True)  # fmt: skip
+    plan = Plan(**{**plan.__dict__, "yaw": (0.2, 1.0)})
+    assert plan.yaw_at(0.0) == plan.yaw_at(0.7) == pytest.approx(0.2)  # rising: holds
+    assert plan.yaw_at(1.0 + 1.0) == pytest.approx(0.2 + 0.8 / 4)  # a quarter across
+    assert plan.yaw_at(5.5) == plan.yaw_at(6.0) == pytest.approx(1.0)  # lowering: holds
+    assert plan.yaw_rate(3.0) == pytest.approx(0.8 / 4) and plan.yaw_rate(0.5) == 0.0
+
+
+def test_the_forwarders_place_legs_keep_the_oriented_log_clear_at_every_sample():
+    """The to_place leg as the work cycle plans it with cycle_version 6 (a 3.3 m log,
+    0.13 m thick, hanging 1.3 m below the tip), from logs lying around the machine at
+    random yaws to the place in the bunk: the log's capsule at the planned yaw keeps the
+    clearance from every stake, the gate, the cab and the frames, it never goes below its
+    ends (the ground), and the paths are no longer than the disc's."""
+    from atvs_study.tasks.placement import place_xy
+
+    system = make_system("forwarder830-v1")
+    scene = system.scene()
+    clearance, half, radius, hang = 0.15, 1.65, 0.13, 1.3
+    body = Carried(
+        below=hang + radius + 0.35, radius=0.6, half_length=half, log_radius=radius, yaw_tol=0.05
+    )
+    planner = Planner(scene, PlannerConfig(clearance=clearance, bridge=True))
+    bunk = scene.region("bunk")
+    floor = bunk.center[2] - bunk.half_size[2]
+    goal = np.array([*place_xy(bunk, scene.obstacles, half, radius), floor + 0.3 + radius + hang])
+    rng = np.random.default_rng(24)
+    lengths = {"oriented": 0.0, "disc": 0.0}
+    tried = 0
+    while tried < 10:
+        ang, dist, y0 = rng.uniform(0, 2 * np.pi), rng.uniform(3.5, 7.0), rng.uniform(-np.pi, np.pi)
+        log = np.array([dist * np.cos(ang), dist * np.sin(ang), radius])
+        axis = np.array([np.cos(y0), np.sin(y0), 0.0])
+        # in plan view 0.3 m from the machine at least: a log lying closer than the
+        # clearance is lifted past it closer too (an end point's portal, `_portal`)
+        flat = [Box(name=b.name, center=(*b.center[:2], 0.0), half_size=b.half_size) for b in
+                scene.obstacles]  # fmt: skip
+        ends = (log - half * axis)[None], (log + half * axis)[None]
+        ends = ends[0] * [1, 1, 0], ends[1] * [1, 1, 0]
+        if min(float(capsule_gaps(*ends, radius, b)[0]) for b in flat) < 0.3:
+            continue
+        tried += 1
+        start = log + np.array([0.0, 0.0, hang])
+        slew = slew_of(start, scene) - scene.slew.heading
+        y1 = y0 + ((0.0 - y0 + np.pi / 2) % np.pi - np.pi / 2)  # along the bunk, nearest
+        plan = planner.plan(start, goal, body, slew=slew, yaw=(y0, y1))
+        assert plan.ok and plan.yaw == (y0, y1), (start, y0)
+        np.testing.assert_allclose(plan.points[[0, -1]], [start, goal])
+        tips = assert_log_keeps_clear(plan, body, radius, scene, clearance, hang)
+        assert tips[:, 2].min() >= min(start[2], goal[2]) - 1e-9  # the ground stays clear
+        assert plan.yaw_at(plan.cum[-1]) == pytest.approx(y1)
+        disc = planner.plan(start, goal, body.disc, slew=slew)
+        lengths["oriented"] += plan.cum[-1]
+        lengths["disc"] += disc.cum[-1]
+    assert lengths["oriented"] < lengths["disc"]

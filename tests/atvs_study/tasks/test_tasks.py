@@ -337,3 +337,71 @@ def test_on_hydraulic_actuators_the_tip_keeps_to_the_timed_speed():
     behind it (measured 0.15–0.17 s, 0.2–0.3 m of the path at speed)."""
     assert _tip_lag_behind_the_generator(3) <= 0.04
     assert _tip_lag_behind_the_generator(2) >= 0.12
+
+
+def _executed_place_leg(system) -> dict:
+    """One autonomous forwarder cycle with cycle_version 6 up to the release: along the
+    to_place leg, the least Euclidean gap between the held log's capsule (its real length
+    and radius, at its recorded pose) and every obstacle, how far the recorded yaw strays
+    from the planned one, and how low the log goes against where it began."""
+    from atvs_study.control.planner import box_distance
+
+    arb = arbiter_for(system, "autonomous", cycle_version=6)
+    scene = system.scene()
+    task = arb.task
+    out: dict = {"gap": np.inf, "yaw_err": 0.0, "planned": set(), "lowest": np.inf}
+    z = np.array([0.0, 0.0, 1.0])
+
+    def record(rec) -> bool:
+        o, leg = rec.obs, task.leg
+        if task.phase == "to_place" and o.held and leg is not None:
+            i = o.held[0]
+            axis = rotate(o.log_quat[i], system.spec.grapple.log_axis)
+            half, r = 0.5 * scene.log_length[i], scene.log_radius[i]
+            pts = o.log_pos[i] + np.linspace(-half, half, 331)[:, None] * axis  # 1 cm apart
+            # the nearest of points 1 cm apart is within 5 mm of the axis's nearest point
+            gap = min(min(box_distance(p, b) for p in pts) for b in scene.obstacles) - r - 0.005
+            out["gap"] = min(out["gap"], gap)
+            out["planned"].add(leg.plan.yaw is not None)
+            if leg.plan.yaw is not None:
+                y = leg.plan.yaw_at(leg.s)
+                err = axis_error(z, axis, np.array([math.cos(y), math.sin(y), 0.0]))
+                out["yaw_err"] = max(out["yaw_err"], abs(err))
+            out["lowest"] = min(out["lowest"], float(pts[:, 2].min()) - r)
+            out.setdefault("start_low", float(pts[:, 2].min()) - r)
+        return task.phase == "release"
+
+    run(system, arb, Scripted(), 60.0, until=record)
+    assert task.phase == "release"
+    return {**out, "clearance": task.config.clearance, "yaw_tol": task.config.yaw_tol}
+
+
+def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
+    assert r["planned"] == {True}  # planned for the oriented log throughout
+    assert r["yaw_err"] <= r["yaw_tol"]  # the rotator followed the planned yaw …
+    assert r["gap"] >= r["clearance"], r  # … and the log kept the clearance
+    assert r["lowest"] >= r["start_low"] - 0.02  # never lower than off the ground
+
+
+def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors():
+    """cycle_version 6: the log planned at its yaw and turned to it; the executed log
+    (the recorded pose, not the plan) stays the clearance from the stakes, the gate, the
+    cab and the frames, with its yaw within the tolerance the plan grew the log by."""
+    _assert_the_executed_log_keeps_the_clearance(
+        _executed_place_leg(make_system("forwarder830-v1"))
+    )
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="cycle_version 6 on the hydraulic drive: the grapple swings 4-5 deg while the "
+    "log is lowered into the bunk, and its end comes to 0.12 m of the front gate (planned "
+    "0.215 m at the place, the 0.3 m end margin less the radius); version 5 comes to "
+    "0.147 m there",
+)
+def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive():
+    import sims
+
+    system = sims.make("forwarder830-v1", actuators="hydraulic")
+    system.reset(seed=0)
+    _assert_the_executed_log_keeps_the_clearance(_executed_place_leg(system))
