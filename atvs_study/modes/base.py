@@ -180,12 +180,13 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=5,
+        default=6,
         minimum=1,
         maximum=6,
         recorded=1,
         doc="6: as 5, and a held log is planned as the log it is, its axis at the yaw the "
-        "rotator turns it to along the path, instead of the disc of half its length; "
+        "rotator turns it to along the path, instead of the disc of half its length, and "
+        "set down with its ends a swinging log's clearance from the gate; "
         "5: as 4, and a smooth move's height profile bridges its valleys (it never "
         "descends only to climb again over what stands in the way); "
         "4: as 3, and the timing keeps to its speed caps where the path slows "

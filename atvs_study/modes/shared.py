@@ -182,8 +182,9 @@ def brief_for(
 
 def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     """``config`` as the work cycle ran with ``cycle_version = version`` (`modes.base`).
-    Before 6 a held log was planned as the disc of half its length and the rotator
-    turned it to the place's yaw at once (`TaskConfig.oriented`); before 5 the planner
+    Before 6 a held log was planned as the disc of half its length, the rotator turned
+    it to the place's yaw at once and the place kept the end margin alone
+    (`TaskConfig.oriented`); before 5 the planner
     took the lowest height profile, valleys and all
     (`TaskConfig.bridge`); before 4 the timing braked for a slower stretch ahead as if
     from zero acceleration and without the stop at the end in view
@@ -234,7 +235,7 @@ def make_arbiter(
         tip_speed=float(resolved.get("speed", defaults.tip_speed)),
         tip_accel=float(resolved.get("accel", defaults.tip_accel)),
     )
-    config = _cycle_version(config, int(resolved.get("cycle_version", 5)))
+    config = _cycle_version(config, int(resolved.get("cycle_version", 6)))
     task = WorkCycle(system.spec, scene, goal, config, kin)
     return SharedControl(
         mode_name=mode,

@@ -55,7 +55,7 @@ from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
 from atvs_study.tasks.grapple import axis_error, rotate, within_limits
-from atvs_study.tasks.placement import place_xy
+from atvs_study.tasks.placement import END_MARGIN, place_xy
 from sims.base import JointRole, Observation, Scene, SystemSpec
 
 LEGS = ("to_pick", "to_place")
@@ -106,6 +106,7 @@ class TaskConfig:
     # length, the rotator turning to the place's yaw at once (cycle_version 1 to 5)
     oriented: bool = True
     yaw_tol: float = 0.05  # rad the executed yaw may stray from the planned one (planned for)
+    swing_tol: float = 0.1  # rad the grapple may swing while an oriented log is lowered (the place)
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -709,7 +710,19 @@ class WorkCycle:
         c = np.asarray(self.target.center, dtype=float)
         h = np.asarray(self.target.half_size, dtype=float)
         r = self._radius(log)
-        x, y = place_xy(self.target, self.scene.obstacles, 0.5 * self._length(log), r)
+        half = 0.5 * self._length(log)
+        if self._oriented():
+            # planned at its yaw, the log is lowered beside the front gate with no more
+            # room than the place's end margin: that margin keeps the clearance for the
+            # log (its radius) swinging by up to ``swing_tol`` on the grapple. The end
+            # margin alone (0.3 m to the axis's end) left 0.17 m to its surface, and
+            # the hydraulic drive's 4-5° swing while lowering took it to 0.12 m.
+            hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
+            sway = hang * np.sin(self.config.swing_tol)
+            margin = max(END_MARGIN, self.config.clearance + r + sway)
+            x, y = place_xy(self.target, self.scene.obstacles, half, r, margin=margin)
+        else:
+            x, y = place_xy(self.target, self.scene.obstacles, half, r)
         surface = c[2] - h[2]
         for i, p in enumerate(obs.log_pos):
             if i in obs.held:

@@ -344,12 +344,13 @@ def _executed_place_leg(system) -> dict:
     to_place leg, the least Euclidean gap between the held log's capsule (its real length
     and radius, at its recorded pose) and every obstacle, how far the recorded yaw strays
     from the planned one, and how low the log goes against where it began."""
+    from atvs_study.bench.automation import swing_angle
     from atvs_study.control.planner import box_distance
 
     arb = arbiter_for(system, "autonomous", cycle_version=6)
     scene = system.scene()
     task = arb.task
-    out: dict = {"gap": np.inf, "yaw_err": 0.0, "planned": set(), "lowest": np.inf}
+    out: dict = {"gap": np.inf, "yaw_err": 0.0, "planned": set(), "lowest": np.inf, "swing": 0}
     z = np.array([0.0, 0.0, 1.0])
 
     def record(rec) -> bool:
@@ -369,37 +370,39 @@ def _executed_place_leg(system) -> dict:
                 out["yaw_err"] = max(out["yaw_err"], abs(err))
             out["lowest"] = min(out["lowest"], float(pts[:, 2].min()) - r)
             out.setdefault("start_low", float(pts[:, 2].min()) - r)
+            if task.state.endswith(":down"):  # lowered into the bunk, beside the gate
+                out["swing"] = max(out["swing"], math.radians(swing_angle(o.tip, o.grapple_pos)))
         return task.phase == "release"
 
     run(system, arb, Scripted(), 60.0, until=record)
     assert task.phase == "release"
-    return {**out, "clearance": task.config.clearance, "yaw_tol": task.config.yaw_tol}
+    cfg = task.config
+    return {**out, "clearance": cfg.clearance, "yaw_tol": cfg.yaw_tol, "swing_tol": cfg.swing_tol}
 
 
 def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
     assert r["planned"] == {True}  # planned for the oriented log throughout
-    assert r["yaw_err"] <= r["yaw_tol"]  # the rotator followed the planned yaw …
-    assert r["gap"] >= r["clearance"], r  # … and the log kept the clearance
+    assert r["yaw_err"] <= r["yaw_tol"]  # the rotator followed the planned yaw,
+    # lowered into the bunk, the grapple swung no more than the place's margin allows
+    assert 0 < r["swing"] <= r["swing_tol"]
+    assert r["gap"] >= r["clearance"], r  # and the log kept the clearance
     assert r["lowest"] >= r["start_low"] - 0.02  # never lower than off the ground
 
 
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors():
     """cycle_version 6: the log planned at its yaw and turned to it; the executed log
     (the recorded pose, not the plan) stays the clearance from the stakes, the gate, the
-    cab and the frames, with its yaw within the tolerance the plan grew the log by."""
+    cab and the frames, with its yaw within the tolerance the plan grew the log by and
+    the grapple's swing within the one the place's end margin is kept for."""
     _assert_the_executed_log_keeps_the_clearance(
         _executed_place_leg(make_system("forwarder830-v1"))
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cycle_version 6 on the hydraulic drive: the grapple swings 4-5 deg while the "
-    "log is lowered into the bunk, and its end comes to 0.12 m of the front gate (planned "
-    "0.215 m at the place, the 0.3 m end margin less the radius); version 5 comes to "
-    "0.147 m there",
-)
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive():
+    """… and on the hydraulic drive, whose grapple swings 4-5° while the log is lowered
+    into the bunk: with the place's end margin only (0.3 m to the axis's end) the log's
+    end came to 0.12 m of the front gate (version 5: 0.147 m)."""
     import sims
 
     system = sims.make("forwarder830-v1", actuators="hydraulic")
