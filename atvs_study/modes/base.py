@@ -180,7 +180,7 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=6,
+        default=5,
         minimum=1,
         maximum=6,
         recorded=1,

@@ -235,7 +235,7 @@ def make_arbiter(
         tip_speed=float(resolved.get("speed", defaults.tip_speed)),
         tip_accel=float(resolved.get("accel", defaults.tip_accel)),
     )
-    config = _cycle_version(config, int(resolved.get("cycle_version", 6)))
+    config = _cycle_version(config, int(resolved.get("cycle_version", 5)))
     task = WorkCycle(system.spec, scene, goal, config, kin)
     return SharedControl(
         mode_name=mode,

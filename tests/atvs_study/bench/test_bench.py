@@ -297,9 +297,10 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 24: with the held log planned at its yaw (cycle_version 6) the "
-    "hydraulic forwarder's cycle is 26.69 s against a bound of 19.77 s (1.35x; the bound is "
-    "the time-optimal motion along the straight joint move), swing 0.8 deg",
+    reason="issue 24: with the height profile's valleys bridged (cycle_version 5) the "
+    "hydraulic forwarder's cycle is 27.93 s against a bound of 19.71 s (1.42x; the bound is "
+    "now the time-optimal motion along the straight joint move, no longer the generator's "
+    "own time there, 24.34 s, which was none), swing 2.6 deg",
 )
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
     import sims
@@ -317,8 +318,8 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 24: with the held log planned at its yaw (cycle_version 6) the "
-    "direct motors' cycle is 26.90 s against a bound of 19.59 s (1.37x; the time-optimal "
+    reason="issue 24: with the height profile's valleys bridged (cycle_version 5) the "
+    "direct motors' cycle is 28.15 s against a bound of 19.54 s (1.44x; the time-optimal "
     "motion along the straight joint move, jerk dropped)",
 )
 def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
@@ -345,7 +346,7 @@ def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(m
         return automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
 
     r = run()
-    assert r["completed"] and r["mode_params"]["cycle_version"] == 6
+    assert r["completed"] and r["mode_params"]["cycle_version"] == 5
     pilot_condition = automation.condition
 
     def version_1(pilot, name):
