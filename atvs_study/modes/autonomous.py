@@ -39,7 +39,21 @@ profile ran the forwarder's first leg 0.7 m down toward the cab and 0.5 m up aga
 the engine, two bends the timing slowed for; held at height, that leg takes 12.1 s
 instead of 15.2 s and the pilot's cycle 27.9 s instead of 31.9 s (the loader's moves,
 lifts out of one store and into the other, have no valley and run as before). Version
-1 is the cycle
+6 (not yet the default) plans the held log as what it is instead of the disc of half its
+length: its axis at the yaw the rotator turns it to along the path (`Carried.
+half_length`, `Plan.yaw`), turned in proportion to the horizontal distance covered, and
+the rotator follows that yaw (the planned rate fed forward, less the slew's: without
+it the log trailed the plan by 17°). It is set down with its ends the clearance, its
+radius and a swing of ``swing_tol`` from the front gate (`TaskConfig.swing_tol`): with
+the place's end margin alone the hydraulic drive's 4–5° swing while lowering brought the
+log to 0.12 m of the gate, inside the 0.15 m clearance (version 5: 0.147 m). The
+forwarder's to_place leg takes 11.8 s instead of 13.0 s on the pilot's hydraulic drive.
+Not the default: on the direct motors the grapple's swing at the release is 1.58°
+(version 5: 0.62°, version 1: 1.50°), the phase of a 1–2° oscillation left from the
+descent into the bunk that the release happens to catch.
+The loader's log, in its plane, has no yaw to plan (its rotator tilts it in the plane):
+it runs as 5.
+Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.
 """
