@@ -155,6 +155,13 @@ class Planner:
         lo, hi, _ = self._grown(body)
         return not bool(_hits(a[None], b[None], lo, hi).any())
 
+    def walled_in(self, p: np.ndarray, body: Carried = Carried()) -> bool:
+        """Whether ``body`` at ``p`` (clipped to the workspace) lies within the obstacles'
+        margins (lowered between the forwarder's stakes, say): a point the planner leaves
+        and reaches only vertically, through the top of its portal (`_portal`)."""
+        lo, hi, _ = self._grown(body)
+        return bool(_inside(self.clip(p)[None], lo, hi).any())
+
     def path_clear(self, path: np.ndarray, body: Carried = Carried()) -> bool:
         lo, hi, _ = self._grown(body)
         return not bool(_hits(path[:-1], path[1:], lo, hi).any())

@@ -98,6 +98,17 @@ SPEC = ModeSpec(
             "it sets the progress speed",
         ),
         ParamSpec(
+            name="replan_version",
+            default=2,
+            minimum=1,
+            maximum=2,
+            recorded=1,
+            doc="2: a way point within the obstacles' margins from a tip within them too "
+            "(pushed aside while lowering between the stakes) does not re-plan — the "
+            "planner reaches it only by climbing out to the top of the stakes and coming "
+            "back down; 1: it re-plans through that top (before issue 15)",
+        ),
+        ParamSpec(
             name="replan_threshold",
             default=0.05,
             unit="m/s",
@@ -119,6 +130,7 @@ class Replanning:
         self.threshold = float(params["replan_threshold"])
         self.tip_speed = float(params["tip_speed"])
         self.thesis = params["variant"] == "thesis"
+        self.keep_column = int(params["replan_version"]) >= 2
         self.last_via: np.ndarray | None = None
         self.direction = 1.0
 
@@ -133,9 +145,11 @@ class Replanning:
         along = float(v @ t_hat)
         across = v - along * t_hat
         if vnorm(across) > self.threshold:
-            self.last_via = obs.tip + across * self.horizon
-            auto.task.replan(obs, auto.t, via=self.last_via)
-            leg = auto.task.leg or leg
+            via = obs.tip + across * self.horizon
+            if not (self.keep_column and auto.task.walled_in(obs.tip) and auto.task.walled_in(via)):
+                self.last_via = via
+                auto.task.replan(obs, auto.t, via=via)
+                leg = auto.task.leg or leg
         if not self.thesis:
             # np.clip(·, −1, max_scale) on one number (bounds ≠ 0: min/max give the same)
             self.direction = min(

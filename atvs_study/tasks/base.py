@@ -101,3 +101,9 @@ class Task(Protocol):
     def replan(
         self, obs: Observation, t: float, *, via: np.ndarray | None = None
     ) -> tuple[Event, ...]: ...
+
+    def walled_in(self, p: np.ndarray) -> bool:
+        """Whether the running leg's load, with the tip at ``p``, lies within the
+        obstacles' margins, where a path only leaves it vertically (replanning's way
+        points, `atvs_study.modes.replanning`)."""
+        ...

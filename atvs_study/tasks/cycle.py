@@ -327,6 +327,13 @@ class WorkCycle:
         )
         return ()
 
+    def walled_in(self, p: np.ndarray) -> bool:
+        """Whether the running leg's load, carried with the tip at ``p``, lies within the
+        obstacles' margins, where the planner moves it only vertically
+        (`Planner.walled_in`); False with no leg running."""
+        leg = self._leg
+        return leg is not None and self.planner.walled_in(p, leg.body)
+
     def plan_from(
         self, obs: Observation, leg: Leg, *, via: np.ndarray | None = None
     ) -> tuple[Plan, PathTiming | None]:
