@@ -15,6 +15,13 @@ at the tip's progress point into its component along the path and across it:
   but feeds each re-plan's detour into the next one's way point: co-driving simulated
   operators, who push all the time, sent the forwarder's tip metres away from the log
   and every replanning trial of a dry run timed out (issue 24, left open).
+  Where the tip is within the obstacles' margins (the load lowered between the
+  forwarder's stakes), so is a way point beside it, and the planner reaches neither
+  other than vertically: the re-planned path would climb to the top of the stakes and
+  come back down, away from the end both the operator and the automation are going to
+  (a co-driver's push down, toward the end, then reads as braking along the climb: a
+  dry run's tip rose 1.3 m in 12 s, issue 15). From ``replan_version`` 2 such a way
+  point does not re-plan; the leg keeps its path down the column.
 * along the path: it scales the progress speed, ``k' = k·(1 + along_gain·v_along /
   tip_speed)`` clipped to [−1, max_scale]·k — pushing forward hurries the automation,
   pulling back slows it, stops it, and backs it up along the path. The thesis's version
