@@ -15,13 +15,22 @@ at the tip's progress point into its component along the path and across it:
   but feeds each re-plan's detour into the next one's way point: co-driving simulated
   operators, who push all the time, sent the forwarder's tip metres away from the log
   and every replanning trial of a dry run timed out (issue 24, left open).
-  Where the tip is within the obstacles' margins (the load lowered between the
-  forwarder's stakes), so is a way point beside it, and the planner reaches neither
-  other than vertically: the re-planned path would climb to the top of the stakes and
-  come back down, away from the end both the operator and the automation are going to
-  (a co-driver's push down, toward the end, then reads as braking along the climb: a
-  dry run's tip rose 1.3 m in 12 s, issue 15). From ``replan_version`` 2 such a way
-  point does not re-plan; the leg keeps its path down the column.
+  While the tip is walled in — the carried load within the obstacles' margins, as when
+  it is lowered between the forwarder's stakes or lifted out from between the loader's
+  poles — input across the path does not re-plan (from ``replan_version`` 2); along the
+  path it still sets the progress speed (below). There the planner has no sideways
+  freedom: it leaves a walled-in point only straight up, through the top of its portal
+  (`atvs_study.control.planner`), so every path it can plan from such a tip starts with
+  that climb whatever the push, and a way point beside the tip is unreachable before
+  it. Lowering, that climb runs the tip back up along its own descent, away from the
+  leg's end both the operator and the automation are going to, and a co-driver's push
+  down, toward the end, reads as braking along it: a dry run's tip rose 1.3 m in 12 s
+  and stood still for 3 s pressed down at the stakes' top (issue 15). Withholding only
+  way points that are themselves walled in (the first attempt at the fix) still let a
+  push from between the stakes to a point over them climb out. The rule is about the
+  tip, not the way point: where the tip can move only along the column, the operator's
+  input is read only along it — to hurry the load down, hold it, or pull it back up
+  and out; once the tip is clear, a push re-plans as anywhere else.
 * along the path: it scales the progress speed, ``k' = k·(1 + along_gain·v_along /
   tip_speed)`` clipped to [−1, max_scale]·k — pushing forward hurries the automation,
   pulling back slows it, stops it, and backs it up along the path. The thesis's version
@@ -110,10 +119,10 @@ SPEC = ModeSpec(
             minimum=1,
             maximum=2,
             recorded=1,
-            doc="2: a way point within the obstacles' margins from a tip within them too "
-            "(pushed aside while lowering between the stakes) does not re-plan — the "
-            "planner reaches it only by climbing out to the top of the stakes and coming "
-            "back down; 1: it re-plans through that top (before issue 15)",
+            doc="2: while the tip is walled in (the load within the obstacles' margins, "
+            "lowered between the stakes) input across the path does not re-plan, along it "
+            "it still sets the progress speed; 1: it re-plans, up and out through the top "
+            "of the stakes (before issue 15)",
         ),
         ParamSpec(
             name="replan_threshold",
@@ -137,7 +146,8 @@ class Replanning:
         self.threshold = float(params["replan_threshold"])
         self.tip_speed = float(params["tip_speed"])
         self.thesis = params["variant"] == "thesis"
-        self.keep_column = int(params["replan_version"]) >= 2
+        # replan_version 2: no re-plan while the tip is walled in (module docstring)
+        self.hold_walled_in = int(params["replan_version"]) >= 2
         self.last_via: np.ndarray | None = None
         self.direction = 1.0
 
@@ -151,12 +161,12 @@ class Replanning:
         v = op.v_tip
         along = float(v @ t_hat)
         across = v - along * t_hat
-        if vnorm(across) > self.threshold:
-            via = obs.tip + across * self.horizon
-            if not (self.keep_column and auto.task.walled_in(obs.tip) and auto.task.walled_in(via)):
-                self.last_via = via
-                auto.task.replan(obs, auto.t, via=via)
-                leg = auto.task.leg or leg
+        if vnorm(across) > self.threshold and not (
+            self.hold_walled_in and auto.task.walled_in(obs.tip)
+        ):
+            self.last_via = obs.tip + across * self.horizon
+            auto.task.replan(obs, auto.t, via=self.last_via)
+            leg = auto.task.leg or leg
         if not self.thesis:
             # np.clip(·, −1, max_scale) on one number (bounds ≠ 0: min/max give the same)
             self.direction = min(

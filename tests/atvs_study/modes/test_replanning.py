@@ -12,6 +12,7 @@ from tests.atvs_study.modes_support import (
     Scripted,
     arbiter_for,
     buttons,
+    grip_script,
     make_system,
     run,
 )
@@ -29,9 +30,11 @@ def test_across_input_replans_through_the_predicted_point(name, variant):
         horizon=1.0,
         deadband=0.0,
         variant=variant,
+        replan_version=2,  # the default: a push in the open still re-plans
     )
     run(system, arb, Scripted(), 0.3)
     obs = system.read()
+    assert not arb.task.walled_in(obs.tip)  # in the open, not between poles or stakes
     leg = arb.task.leg
     t_hat = tangent_at(leg.path, leg.s)
     # a push of 0.3 m/s square to the path, in the plane the tip moves in (a gantry's is
@@ -118,3 +121,53 @@ def test_replanning_every_period_keeps_the_cruise_speed():
     tips = np.array([r.obs.tip for r in recs])
     speed = np.linalg.norm(np.diff(tips[-31:], axis=0), axis=1).mean() / 0.01  # last 0.3 s
     assert speed > 0.6 * 0.5, speed
+
+
+@pytest.mark.parametrize("replan_version", [1, 2])
+def test_a_push_aside_between_the_stakes_does_not_send_the_tip_back_up(replan_version):
+    # A dry run found it (issue 15): a co-driver's small sideways push while the load went
+    # down between the bunk's stakes re-planned the leg, and the planner leaves a point
+    # within the obstacles' margins only straight up, so the new path climbed out over
+    # the stakes and came back down; the co-driver's push down, toward the end, read as
+    # braking along that climb and the tip rose for 12 s. Between the stakes the tip can
+    # only go down the column or back up it: a push across it must not re-plan.
+    system = make_system("forwarder830-v1")
+    arb = arbiter_for(
+        system,
+        "replanning",
+        control="tip",
+        tip_speed=0.5,
+        deadband=0.0,
+        replan_version=replan_version,
+    )
+
+    def in_the_column(rec) -> bool:
+        """On the way down into the bunk: the load between the stakes, the tip over the
+        leg's end and more than 0.8 m above it."""
+        leg = arb.task.leg
+        if arb.task.phase != "to_place" or leg is None:
+            return False
+        end = leg.path[-1]
+        tip = rec.obs.tip
+        return bool(
+            arb.task.walled_in(tip)
+            and np.hypot(*(tip[:2] - end[:2])) < 0.05
+            and tip[2] - end[2] > 0.8
+        )
+
+    recs = run(system, arb, Scripted(grip_script(arb)), 40.0, until=in_the_column)
+    assert in_the_column(recs[-1])  # got there under the automation
+    z0, version = recs[-1].obs.tip[2], arb.task.leg.version
+
+    def aside(view, t, op):  # 0.15 m/s square to the vertical column (> replan_threshold)
+        return OperatorInput(arb.layout.axes_for(view, v_tip=np.array([0.0, 0.15, 0.0])), buttons())
+
+    recs = run(system, arb, Scripted(aside, press_start=False), 1.5)
+    z = np.array([r.obs.tip[2] for r in recs])
+    if replan_version == 1:  # as recorded before: re-planned up and out over the stakes
+        assert arb.task.leg.version > version
+        assert z[-1] > z0 + 0.3, z[-1] - z0  # the tip climbed back up its own descent
+    else:
+        assert arb.task.leg.version == version  # the leg kept its path down the column
+        assert np.all(np.diff(z) < 0.0)  # the tip kept descending, every period
+        assert z[-1] < z0 - 0.5, z[-1] - z0
