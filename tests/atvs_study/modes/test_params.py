@@ -56,3 +56,6 @@ def test_recorded_defaults_are_what_trials_from_before_a_parameter_ran_with():
     assert spec.resolve({})["cycle_version"] == 5
     assert spec.recorded_defaults() == {"cycle_version": 1}
     assert mode_spec("manual").recorded_defaults() == {}
+    # issue 15: a replanning trial recorded before replan_version re-plans between stakes
+    assert mode_spec("replanning").resolve({})["replan_version"] == 2
+    assert mode_spec("replanning").recorded_defaults() == {"cycle_version": 1, "replan_version": 1}
