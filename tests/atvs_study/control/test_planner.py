@@ -148,6 +148,30 @@ def test_way_point_inside_a_grown_obstacle_does_not_fold_the_path():
     np.testing.assert_allclose(plan.points[0], tip)
 
 
+def test_walled_in_is_where_every_path_leaves_straight_up():
+    # replanning's rule (issue 15): a tip the planner can leave only through its portal
+    # does not re-plan. Checked against what the planner does: from a walled-in point
+    # (the load lowered between the bunk's stakes) a path to the open ground beside the
+    # machine starts with a vertical climb to clear of the margins; from points above
+    # the stakes or out in the open it does not.
+    scene = make_system("forwarder830-v1").scene()
+    planner = Planner(scene)
+    body = Carried(below=1.3 + 0.16 + 0.35, radius=2.0)  # a 4 m log under the grapple
+    goal = np.array([2.0, 5.0, 2.5])  # over the ground beside the machine
+    column = [np.array([-3.1, 0.0, z]) for z in np.linspace(3.3, 6.5, 9)]  # over the bunk
+    seen = set()
+    for tip in [*column, np.array([2.0, 3.0, 3.3]), np.array([3.0, 5.0, 4.0])]:
+        plan = planner.plan(tip, goal, body, lift_off=False)
+        first = plan.points[1] - plan.points[0]
+        straight_up = np.hypot(*first[:2]) < 1e-9 and first[2] > 0
+        walled = planner.walled_in(tip, body)
+        assert walled == straight_up, (tip, plan.points[:3])
+        if walled:  # up to the top of the margins it is in, clear of them there
+            assert not planner.walled_in(plan.points[1], body)
+        seen.add(walled)
+    assert seen == {True, False}
+
+
 def test_end_inside_a_grown_obstacle_gets_a_vertical_portal():
     scene = make_system("loader2d-v1").scene()
     planner = Planner(scene, PlannerConfig(clearance=0.15))
