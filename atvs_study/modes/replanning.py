@@ -15,22 +15,25 @@ at the tip's progress point into its component along the path and across it:
   but feeds each re-plan's detour into the next one's way point: co-driving simulated
   operators, who push all the time, sent the forwarder's tip metres away from the log
   and every replanning trial of a dry run timed out (issue 24, left open).
-  While the tip is walled in — the carried load within the obstacles' margins, as when
-  it is lowered between the forwarder's stakes or lifted out from between the loader's
-  poles — input across the path does not re-plan (from ``replan_version`` 2); along the
-  path it still sets the progress speed (below). There the planner has no sideways
-  freedom: it leaves a walled-in point only straight up, through the top of its portal
-  (`atvs_study.control.planner`), so every path it can plan from such a tip starts with
-  that climb whatever the push, and a way point beside the tip is unreachable before
-  it. Lowering, that climb runs the tip back up along its own descent, away from the
-  leg's end both the operator and the automation are going to, and a co-driver's push
-  down, toward the end, reads as braking along it: a dry run's tip rose 1.3 m in 12 s
-  and stood still for 3 s pressed down at the stakes' top (issue 15). Withholding only
-  way points that are themselves walled in (the first attempt at the fix) still let a
-  push from between the stakes to a point over them climb out. The rule is about the
-  tip, not the way point: where the tip can move only along the column, the operator's
-  input is read only along it — to hurry the load down, hold it, or pull it back up
-  and out; once the tip is clear, a push re-plans as anywhere else.
+  Where the tip or the way point is walled in — the carried load within the obstacles'
+  margins, as when it is lowered between the forwarder's stakes or into the loader's
+  store between its poles — input across the path does not re-plan (from
+  ``replan_version`` 2); along the path it still sets the progress speed (below). The
+  planner leaves and reaches a walled-in point only straight up and down, through the
+  top of its portal (`atvs_study.control.planner`): from a walled-in tip every path
+  starts with that climb whatever the push, and a walled-in way point is taken at its
+  portal's top, above the tip, so the path climbs to it and folds back down. Either way
+  the re-plan runs the tip back up along its own descent, away from the leg's end both
+  the operator and the automation are going to, and a co-driver's push down, toward
+  the end, reads as braking along it: a dry run's tip rose 1.3 m in 12 s and stood
+  still for 3 s pressed down at the stakes' top (issue 15). Withholding only re-plans
+  where both are walled in (the first attempt) still let pushes from between the stakes
+  climb out; withholding only those from a walled-in tip left a loader trial's tip
+  hovering on the fold a re-plan toward a pole had made just outside the store, until
+  it timed out. A way point within the margins is not a point the path can pass
+  through, and the climb the planner puts in its place is nothing the operator asked
+  for, so the push is read only along the path; once tip and way point are clear, a
+  push re-plans as anywhere else.
 * along the path: it scales the progress speed, ``k' = k·(1 + along_gain·v_along /
   tip_speed)`` clipped to [−1, max_scale]·k — pushing forward hurries the automation,
   pulling back slows it, stops it, and backs it up along the path. The thesis's version
@@ -119,10 +122,10 @@ SPEC = ModeSpec(
             minimum=1,
             maximum=2,
             recorded=1,
-            doc="2: while the tip is walled in (the load within the obstacles' margins, "
-            "lowered between the stakes) input across the path does not re-plan, along it "
-            "it still sets the progress speed; 1: it re-plans, up and out through the top "
-            "of the stakes (before issue 15)",
+            doc="2: where the tip or the way point is walled in (the load within the "
+            "obstacles' margins, lowered between the stakes) input across the path does not "
+            "re-plan, along it it still sets the progress speed; 1: it re-plans, up and out "
+            "through the top of the margins (before issue 15)",
         ),
         ParamSpec(
             name="replan_threshold",
@@ -146,7 +149,8 @@ class Replanning:
         self.threshold = float(params["replan_threshold"])
         self.tip_speed = float(params["tip_speed"])
         self.thesis = params["variant"] == "thesis"
-        # replan_version 2: no re-plan while the tip is walled in (module docstring)
+        # replan_version 2: no re-plan where the tip or the way point is walled in (module
+        # docstring)
         self.hold_walled_in = int(params["replan_version"]) >= 2
         self.last_via: np.ndarray | None = None
         self.direction = 1.0
@@ -161,12 +165,13 @@ class Replanning:
         v = op.v_tip
         along = float(v @ t_hat)
         across = v - along * t_hat
-        if vnorm(across) > self.threshold and not (
-            self.hold_walled_in and auto.task.walled_in(obs.tip)
-        ):
-            self.last_via = obs.tip + across * self.horizon
-            auto.task.replan(obs, auto.t, via=self.last_via)
-            leg = auto.task.leg or leg
+        if vnorm(across) > self.threshold:
+            via = obs.tip + across * self.horizon
+            task = auto.task
+            if not (self.hold_walled_in and (task.walled_in(obs.tip) or task.walled_in(via))):
+                self.last_via = via
+                task.replan(obs, auto.t, via=via)
+                leg = task.leg or leg
         if not self.thesis:
             # np.clip(·, −1, max_scale) on one number (bounds ≠ 0: min/max give the same)
             self.direction = min(

@@ -171,3 +171,48 @@ def test_a_push_aside_between_the_stakes_does_not_send_the_tip_back_up(replan_ve
         assert arb.task.leg.version == version  # the leg kept its path down the column
         assert np.all(np.diff(z) < 0.0)  # the tip kept descending, every period
         assert z[-1] < z0 - 0.5, z[-1] - z0
+
+
+@pytest.mark.parametrize("replan_version", [1, 2])
+def test_a_push_toward_a_pole_does_not_fold_the_path_over_it(replan_version):
+    # A dry run found it (issue 15): a loader co-driver, lowering into store b, pushed
+    # toward a pole; the way point, within the pole's margins, was taken at the top of
+    # its portal (the planner reaches it only from above), so the new path climbed over
+    # the travel height to it and folded back down, and the tracker hovered on the fold
+    # until the trial timed out. Here the same at store a: the tip just lifted the log,
+    # clear of the margins, and a way point 0.15 m toward the pole within them.
+    system = make_system("loader2d-v1")
+    arb = arbiter_for(
+        system,
+        "replanning",
+        control="tip",
+        tip_speed=0.5,
+        deadband=0.0,
+        replan_version=replan_version,
+    )
+    toward = np.array([0.15, 0.0, 0.0])  # m/s along the trolley, > replan_threshold
+
+    def at_the_edge(rec) -> bool:
+        task = arb.task
+        tip = rec.obs.tip
+        return (
+            task.phase == "to_place"
+            and not task.walled_in(tip)
+            and task.walled_in(tip + toward * 1.0)  # horizon 1 s
+        )
+
+    recs = run(system, arb, Scripted(grip_script(arb)), 20.0, until=at_the_edge)
+    view = recs[-1].obs
+    assert at_the_edge(recs[-1])
+    leg = arb.task.leg
+    version, before = leg.version, leg.path.copy()
+    arb.command(OperatorInput(arb.layout.axes_for(view, v_tip=toward), buttons()), view, view.t)
+    after = arb.task.leg.path
+    if replan_version == 1:  # as recorded before: over the travel height and back down
+        assert arb.task.leg.version > version
+        top = int(np.argmax(after[:, 2]))
+        assert after[top, 2] > before[:, 2].max() + 0.3
+        assert after[top + 1, 2] < after[top, 2] - 0.3  # folded straight back down
+    else:
+        assert arb.task.leg.version == version
+        np.testing.assert_array_equal(after, before)  # the leg kept its path
