@@ -26,14 +26,11 @@ at the tip's progress point into its component along the path and across it:
   the re-plan runs the tip back up along its own descent, away from the leg's end both
   the operator and the automation are going to, and a co-driver's push down, toward
   the end, reads as braking along it: a dry run's tip rose 1.3 m in 12 s and stood
-  still for 3 s pressed down at the stakes' top (issue 15). Withholding only re-plans
-  where both are walled in (the first attempt) still let pushes from between the stakes
-  climb out; withholding only those from a walled-in tip left a loader trial's tip
-  hovering on the fold a re-plan toward a pole had made just outside the store, until
-  it timed out. A way point within the margins is not a point the path can pass
-  through, and the climb the planner puts in its place is nothing the operator asked
-  for, so the push is read only along the path; once tip and way point are clear, a
-  push re-plans as anywhere else.
+  still for 3 s pressed down at the stakes' top (issue 15). A way point within the
+  margins is not a point the path can pass through, and the climb the planner puts in
+  its place is nothing the operator asked for, so the push is read only along the path;
+  once tip and way point are clear, a push re-plans as anywhere else (the rules tried
+  and dropped: docs/operator-model.md).
 * along the path: it scales the progress speed, ``k' = k·(1 + along_gain·v_along /
   tip_speed)`` clipped to [−1, max_scale]·k — pushing forward hurries the automation,
   pulling back slows it, stops it, and backs it up along the path. The thesis's version
