@@ -16,6 +16,7 @@ from atvs_study.control.timing import (
     MotionLimits,
     PathTiming,
     actuator_lag,
+    brake_to,
     generator_time,
     joint_path,
     lower_bound,
@@ -263,18 +264,36 @@ def test_the_generator_keeps_a_cap_it_speeds_up_toward(accel, jerk):
     assert worst(False) > 1.2
 
 
-@pytest.mark.parametrize(("v", "a0"), [(1.5, 0.0), (0.6, -0.3), (1.2, -0.8), (2.0, -0.5)])
-def test_the_stop_distance_is_ruckigs(v, a0):
+def ruckig_braking(v: float, a0: float, vk: float) -> float:
+    """Metres ruckig's own time-optimal velocity move takes from speed ``v`` and
+    acceleration ``a0`` to speed ``vk`` at rest acceleration (limits 0.8 /s², 0.349 /s³)."""
     from ruckig import ControlInterface, InputParameter, Ruckig, Trajectory
 
     inp = InputParameter(1)
     inp.control_interface = ControlInterface.Velocity
     inp.current_velocity, inp.current_acceleration = [v], [a0]
-    inp.target_velocity = [0.0]
+    inp.target_velocity = [vk]
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0], [0.8], [0.349]
     traj = Trajectory(1)
     Ruckig(1).calculate(inp, traj)
-    assert stop_distance(v, a0, 0.8, 0.349) == pytest.approx(traj.at_time(traj.duration)[0][0])
+    return float(traj.at_time(traj.duration)[0][0])
+
+
+@pytest.mark.parametrize(("v", "a0"), [(1.5, 0.0), (0.6, -0.3), (1.2, -0.8), (2.0, -0.5)])
+def test_the_stop_distance_is_ruckigs(v, a0):
+    assert stop_distance(v, a0, 0.8, 0.349) == pytest.approx(ruckig_braking(v, a0, 0.0))
+
+
+@pytest.mark.parametrize(("v", "a0"), [(1.5, 0.0), (1.2, -0.3), (1.4, -0.8), (2.0, -0.5)])
+def test_the_braking_room_to_a_slower_cap_is_ruckigs(v, a0):
+    # `brake_to`, the room the cap-keeping generator leaves for a slower stretch ahead:
+    # the braking from (v, a0) down to each cap, ending at zero acceleration — or, where
+    # easing the braking off at once already loses more speed than that (v = 1.4 at
+    # −0.8: 0.92 m/s), the easing itself, which ends below the cap
+    caps = np.array([0.1, 0.4, 0.7, 0.95])
+    eased = v - a0 * a0 / (2.0 * 0.349)
+    expected = [ruckig_braking(v, a0, min(vk, eased)) for vk in caps]
+    np.testing.assert_allclose(brake_to(v, a0, caps, 0.8, 0.349), expected, rtol=1e-6)
 
 
 @pytest.mark.parametrize(("d", "v", "a"), [(4.0, 1.5, 0.8), (0.3, 1.5, 0.8), (12.0, 0.6, 2.0)])
