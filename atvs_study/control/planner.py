@@ -639,6 +639,20 @@ def yaw_schedule(
 
 
 @jitable
+def _with_neighbours(top):
+    """Each sample's height need raised to its neighbours' (so the segment between two
+    samples cannot clip what only one of them sees)."""
+    n = top.shape[0]
+    need = top.copy()
+    for i in range(n):
+        if i + 1 < n:
+            need[i] = max(need[i], top[i + 1])
+        if i > 0:
+            need[i] = max(need[i], top[i - 1])
+    return need
+
+
+@jitable
 def _rect_gap(px, py, x0, y0, x1, y1):
     """Plan-view distance from the point (px, py) to the rectangle x0..x1 × y0..y1."""
     dx = max(x0 - px, 0.0, px - x1)
@@ -715,13 +729,7 @@ def _need_oriented(xy, yaw, grow, lo, hi, radius, half, rlog, wide, below, clear
             gap = _footprint_gap(xy[i, 0], xy[i, 1], yaw[i], lo[m], hi[m], radius, half, rlog, wide)
             if gap < clearance + grow[i]:
                 top[i] = max(top[i], hi[m, 2] + clearance + below + 2 * _EPS)
-    need = top.copy()
-    for i in range(n):
-        if i + 1 < n:
-            need[i] = max(need[i], top[i + 1])
-        if i > 0:
-            need[i] = max(need[i], top[i - 1])
-    return need
+    return _with_neighbours(top)
 
 
 @kernel("f8(f8[::1], f8, f8[:, :], f8[:, :], f8, f8, f8, f8, f8, f8)")
@@ -879,13 +887,7 @@ def _need_height(xy, lo, hi):
             over = lo[m, 0] <= xy[i, 0] <= hi[m, 0] and lo[m, 1] <= xy[i, 1] <= hi[m, 1]
             if over:
                 top[i] = max(top[i], hi[m, 2] + 2 * _EPS)
-    need = top.copy()
-    for i in range(n):
-        if i + 1 < n:
-            need[i] = max(need[i], top[i + 1])
-        if i > 0:
-            need[i] = max(need[i], top[i - 1])
-    return need
+    return _with_neighbours(top)
 
 
 @kernel("f8[::1](f8[::1], f8[::1], f8, f8, f8, f8)")

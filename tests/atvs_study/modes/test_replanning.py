@@ -123,6 +123,18 @@ def test_replanning_every_period_keeps_the_cruise_speed():
     assert speed > 0.6 * 0.5, speed
 
 
+def _pushed_replanning(system, replan_version: int):
+    """Replanning in tip control, every push read (no deadband), at 0.5 m/s."""
+    return arbiter_for(
+        system,
+        "replanning",
+        control="tip",
+        tip_speed=0.5,
+        deadband=0.0,
+        replan_version=replan_version,
+    )
+
+
 @pytest.mark.parametrize("replan_version", [1, 2])
 def test_a_push_aside_between_the_stakes_does_not_send_the_tip_back_up(replan_version):
     # A dry run found it (issue 15): a co-driver's small sideways push while the load went
@@ -132,14 +144,7 @@ def test_a_push_aside_between_the_stakes_does_not_send_the_tip_back_up(replan_ve
     # braking along that climb and the tip rose for 12 s. Between the stakes the tip can
     # only go down the column or back up it: a push across it must not re-plan.
     system = make_system("forwarder830-v1")
-    arb = arbiter_for(
-        system,
-        "replanning",
-        control="tip",
-        tip_speed=0.5,
-        deadband=0.0,
-        replan_version=replan_version,
-    )
+    arb = _pushed_replanning(system, replan_version)
 
     def in_the_column(rec) -> bool:
         """On the way down into the bunk: the load between the stakes, the tip over the
@@ -182,14 +187,7 @@ def test_a_push_toward_a_pole_does_not_fold_the_path_over_it(replan_version):
     # until the trial timed out. Here the same at store a: the tip just lifted the log,
     # clear of the margins, and a way point 0.15 m toward the pole within them.
     system = make_system("loader2d-v1")
-    arb = arbiter_for(
-        system,
-        "replanning",
-        control="tip",
-        tip_speed=0.5,
-        deadband=0.0,
-        replan_version=replan_version,
-    )
+    arb = _pushed_replanning(system, replan_version)
     toward = np.array([0.15, 0.0, 0.0])  # m/s along the trolley, > replan_threshold
 
     def at_the_edge(rec) -> bool:
