@@ -25,7 +25,7 @@ from atvs_study.operators.task_model import (
     norm3,
     quat_x,
 )
-from atvs_study.tasks.placement import place_xy
+from atvs_study.tasks.placement import place_spot
 from sims.base import Observation, Scene
 
 _SEGMENT_SAMPLES = np.linspace(0.0, 1.0, 16)[:, None, None]
@@ -181,15 +181,17 @@ class PickAndPlace:
         # the store is not in it, and is fetched again
         return set(placed(view.log_pos, view.held, self._target_box))
 
-    def _place_xy(self, i: int | None) -> np.ndarray:
+    def _place_xy(self, i: int | None, view: Observation) -> np.ndarray:
         """Where to set log ``i`` down in the target (x, y), as the automation does
-        (`atvs_study.tasks.placement.place_xy`). Computed once per log."""
+        (`atvs_study.tasks.placement.place_spot`: its ends the clearance of a log swinging
+        on the grapple from the front gate). Computed once per log."""
         key = -1 if i is None else i
         cached = self._place_cache.get(key)
         if cached is None:
             lengths = self.scene.log_length
             half_len = 0.5 * lengths[key] if 0 <= key < len(lengths) else 0.0
-            cached = place_xy(self.target, self.scene.obstacles, half_len, self._radius(i))
+            hang = float(np.linalg.norm(view.tip - view.grapple_pos))
+            cached = place_spot(self.target, self.scene.obstacles, half_len, self._radius(i), hang)
             self._place_cache[key] = cached
         return cached
 
@@ -426,7 +428,7 @@ class PickAndPlace:
 
     def _transport(self, p: Percept, log: int) -> Decision:
         view, c = p.view, self.config
-        t_center = self._place_xy(log)
+        t_center = self._place_xy(log, view)
         v = self._go(p, t_center[:2], self._carry_z(view))
         rot = self._rotate_along_target(view)
         tip, half, centre = view.tip, self._t_half, self._t_center
@@ -448,7 +450,7 @@ class PickAndPlace:
 
     def _lower(self, p: Percept, log: int) -> Decision:
         view, c = p.view, self.config
-        t_center = self._place_xy(log)
+        t_center = self._place_xy(log, view)
         v = self._go(p, t_center[:2], self._t_floor + self._radius(log), min_speed=c.min_down_speed)
         rot = self._rotate_along_target(view)
         if self._stopped_for(p.grapple_vel[2], p):
