@@ -11,7 +11,7 @@ sticks are ignored; the operator can only ``start``, ``interrupt`` and resume wi
 the machine holds still.
 
 ``cycle_version`` (every automated mode; issue 24, "automation worth comparing
-against") is 5 by default. Version 2: a leg lifts off vertically only with a log held or the open
+against") is 7 by default. Version 2: a leg lifts off vertically only with a log held or the open
 claws within the planner's approach height of what lies below them — the first leg of a
 trial starts with the grapple hanging in the air, and its vertical half metre was a
 corner the jerk-limited timing stopped for (0.66 s of the forwarder's cycle) — and the
@@ -33,26 +33,30 @@ the acceleration under way, and it went through the forwarder's slow corners at 
 1.6× their cap and the loader's hoist-limited middle at 1.5× (a speed limit); and a
 slow stretch just before the end is passed already braking as the stop after it needs,
 instead of reached at zero acceleration too fast to stop and crept out of (the
-forwarder's first leg: 2 s). Version 5 (the default) also bridges the valleys of a
+forwarder's first leg: 2 s). Version 5 also bridges the valleys of a
 smooth move's height profile (`atvs_study.control.planner.bridged`): the lowest
 profile ran the forwarder's first leg 0.7 m down toward the cab and 0.5 m up again over
 the engine, two bends the timing slowed for; held at height, that leg takes 12.1 s
 instead of 15.2 s and the pilot's cycle 27.9 s instead of 31.9 s (the loader's moves,
 lifts out of one store and into the other, have no valley and run as before). Version
-6 (not yet the default) plans the held log as what it is instead of the disc of half its
+6 plans the held log as what it is instead of the disc of half its
 length: its axis at the yaw the rotator turns it to along the path (`Carried.
 half_length`, `Plan.yaw`), turned in proportion to the horizontal distance covered, and
 the rotator follows that yaw (the planned rate fed forward, less the slew's: without
 it the log trailed the plan by 17°). It is set down with its ends the clearance, its
-radius and a swing of ``swing_tol`` from the front gate (`TaskConfig.swing_tol`): with
-the place's end margin alone the hydraulic drive's 4–5° swing while lowering brought the
-log to 0.12 m of the gate, inside the 0.15 m clearance (version 5: 0.147 m). The
-forwarder's to_place leg takes 11.8 s instead of 13.0 s on the pilot's hydraulic drive.
-Not the default: on the direct motors the grapple's swing at the release is 1.58°
-(version 5: 0.62°, version 1: 1.50°), the phase of a 1–2° oscillation left from the
-descent into the bunk that the release happens to catch.
-The loader's log, in its plane, has no yaw to plan (its rotator tilts it in the plane):
-it runs as 5.
+radius and a swing of ``swing_tol`` from the front gate, where the simulated operator
+sets it down too (`atvs_study.tasks.placement.place_spot`): with the place's end margin
+alone the hydraulic drive's 4–5° swing while lowering brought the log to 0.12 m of the
+gate, inside the 0.15 m clearance (version 5: 0.147 m). The forwarder's to_place leg
+takes 11.8 s instead of 13.0 s on the pilot's hydraulic drive. The loader's log, in its
+plane, has no yaw to plan (its rotator tilts it in the plane): it runs as 5. Version 7
+also damps the grapple's swing while the held log is lowered into place: the tip follows
+the grapple's offset at the swing's angular frequency (`WorkCycle._swing_damping`). The
+swing left at the release is the one the corner into the descent sets going, 2.7 s
+before it (the tip's horizontal braking ends within a fraction of a swing period); left
+to itself the release caught it at whatever phase the stop came to (direct motors,
+version 6: 1.58° at the release, 2.0° over its last second; version 7: 0.26° and 0.39°;
+hydraulic: 0.60° and 3.3° against 1.81° and 1.94°, a lean the damping leaves).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.

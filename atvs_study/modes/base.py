@@ -180,11 +180,13 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=5,
+        default=7,
         minimum=1,
-        maximum=6,
+        maximum=7,
         recorded=1,
-        doc="6: as 5, and a held log is planned as the log it is, its axis at the yaw the "
+        doc="7: as 6, and while the held log is lowered into place the boom tip follows "
+        "the grapple's swing, which damps it before the release; "
+        "6: as 5, and a held log is planned as the log it is, its axis at the yaw the "
         "rotator turns it to along the path, instead of the disc of half its length, and "
         "set down with its ends a swinging log's clearance from the gate; "
         "5: as 4, and a smooth move's height profile bridges its valleys (it never "

@@ -183,7 +183,8 @@ def brief_for(
 
 def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     """``config`` as the work cycle ran with ``cycle_version = version`` (`modes.base`).
-    Before 6 a held log was planned as the disc of half its length, the rotator turned
+    Before 7 the swing of a log lowered into place was left to itself
+    (`TaskConfig.swing_damp`); before 6 a held log was planned as the disc of half its length, the rotator turned
     it to the place's yaw at once and the place kept the end margin alone
     (`TaskConfig.oriented`); before 5 the planner
     took the lowest height profile, valleys and all
@@ -193,6 +194,8 @@ def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     it now, whatever the actuators' lag (`TaskConfig.lag_lead`); before 2 (before issue
     24) every leg lifts off vertically, an automated grab holds ``hold_time``, and a
     timed leg is at rest only once its generator is."""
+    if version < 7:
+        config = replace(config, swing_damp=False)
     if version < 6:
         config = replace(config, oriented=False)
     if version < 5:
@@ -237,7 +240,7 @@ def make_arbiter(
         tip_speed=float(resolved.get("speed", defaults.tip_speed)),
         tip_accel=float(resolved.get("accel", defaults.tip_accel)),
     )
-    config = _cycle_version(config, int(resolved.get("cycle_version", 5)))
+    config = _cycle_version(config, int(resolved.get("cycle_version", 7)))
     task = WorkCycle(system.spec, scene, goal, config, kin)
     return SharedControl(
         mode_name=mode,

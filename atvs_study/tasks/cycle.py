@@ -55,7 +55,7 @@ from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
 from atvs_study.tasks.grapple import axis_error, rotate, within_limits
-from atvs_study.tasks.placement import END_MARGIN, place_xy
+from atvs_study.tasks.placement import CLEARANCE, SWING_TOL, place_spot, place_xy
 from sims.base import JointRole, Observation, Scene, SystemSpec
 
 LEGS = ("to_pick", "to_place")
@@ -65,7 +65,7 @@ LEGS = ("to_pick", "to_place")
 class TaskConfig:
     """Geometry and timing of the work cycle. Lengths in m, times in s."""
 
-    clearance: float = 0.15  # planner clearance between the carried body and obstacles
+    clearance: float = CLEARANCE  # planner clearance between the carried body and obstacles
     planner_style: str = "smooth"  # "smooth" (one blended move), "lift" or "shortest"
     arrive_tol: float = 0.08  # tip within this of a leg's target = arrived
     pick_offset: float = 0.0  # grapple centre above the log's axis at the pick point
@@ -106,7 +106,11 @@ class TaskConfig:
     # length, the rotator turning to the place's yaw at once (cycle_version 1 to 5)
     oriented: bool = True
     yaw_tol: float = 0.05  # rad the executed yaw may stray from the planned one (planned for)
-    swing_tol: float = 0.1  # rad the grapple may swing while an oriented log is lowered (the place)
+    # rad the grapple may swing while an oriented log is lowered (`placement.swing_margin`)
+    swing_tol: float = SWING_TOL
+    # while the held log is lowered into place (to_place's ``down``) the tip follows the
+    # grapple's swing, which damps it (`_swing_damping`); False: cycle_version 1 to 6
+    swing_damp: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -290,6 +294,11 @@ class WorkCycle:
                 if ff != 0.0:  # (only then: versions before 6 compute as they did)
                     cmd += ff
                 qd[i] = min(max(cmd, -limit), limit)  # np.clip
+        if self.config.swing_damp and state == "to_place" and self.kin is not None:
+            leg = self._leg
+            if leg is not None and leg.phase == "down":
+                q = obs.q[self._tip]
+                qd[self._tip] += self.kin.joint_velocities(q, self._swing_damping(obs))
         if self.config.automate_grip and self._claw.size:
             for i in self._claw:
                 v = self.spec.joints[i].speed_limit
@@ -302,6 +311,20 @@ class WorkCycle:
                 elif state == "release":
                     qd[i] = v if obs.claw_opening < 0.98 else 0.0
         return qd
+
+    def _swing_damping(self, obs: Observation) -> np.ndarray:
+        """Tip velocity (m/s) toward where the grapple has swung, ``k`` times its offset:
+        a pivot moved so turns the pendulum's θ'' = -ω²θ into θ'' = -ω²θ - kθ' (damping
+        ratio k / 2ω). ``k = ω``, half the critical gain: at 2ω the hydraulic drive's lag
+        (0.15 s) made it a 0.5 s oscillation of the tip. The swing left at the release is
+        the one the corner into the descent sets going (the tip's horizontal braking
+        ends within a fraction of a swing period, ≈ 3-7°, 2.7 s before the release), not
+        what the descent itself does; undamped, the release caught it at whatever phase
+        the stop came to (direct motors: 1.58° with cycle_version 6, 0.62° with 5, both
+        swinging 2° in their last second)."""
+        g = obs.grapple_pos - obs.tip
+        k = 2.0 * np.pi / swing_period(float(np.linalg.norm(g)))
+        return np.array([k * g[0], k * g[1], 0.0])
 
     def _yaw_feedforward(self, obs: Observation) -> float:
         """Rotator speed (rad/s) that turns the held log at its planned yaw's rate along
@@ -711,24 +734,29 @@ class WorkCycle:
         return float(n[i]) if i < len(n) else 2.0 * self.config.grapple_radius
 
     def _place_point(self, obs: Observation, log: int) -> np.ndarray:
-        """Above the target region's placing spot for ``log`` (`placement.place_xy`: the
-        middle, or moved along the region so the log's ends clear the front gate), clear of
-        the logs already there."""
+        """Above the target region's placing spot for ``log`` (`placement`: the middle, or
+        moved along the region so the log's ends clear the front gate), clear of the logs
+        already there."""
         c = np.asarray(self.target.center, dtype=float)
         h = np.asarray(self.target.half_size, dtype=float)
         r = self._radius(log)
         half = 0.5 * self._length(log)
         if self._oriented():
             # planned at its yaw, the log is lowered beside the front gate with no more
-            # room than the place's end margin: that margin keeps the clearance for the
-            # log (its radius) swinging by up to ``swing_tol`` on the grapple. The end
-            # margin alone (0.3 m to the axis's end) left 0.17 m to its surface, and
-            # the hydraulic drive's 4-5° swing while lowering took it to 0.12 m.
+            # room than the place's margin: the margin of a swinging log, the simulated
+            # operator's (`placement.place_spot`)
             hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
-            sway = hang * np.sin(self.config.swing_tol)
-            margin = max(END_MARGIN, self.config.clearance + r + sway)
-            x, y = place_xy(self.target, self.scene.obstacles, half, r, margin=margin)
-        else:
+            cfg = self.config
+            x, y = place_spot(
+                self.target,
+                self.scene.obstacles,
+                half,
+                r,
+                hang,
+                clearance=cfg.clearance,
+                swing_tol=cfg.swing_tol,
+            )
+        else:  # cycle_version 1 to 5: the end margin alone
             x, y = place_xy(self.target, self.scene.obstacles, half, r)
         surface = c[2] - h[2]
         for i, p in enumerate(obs.log_pos):

@@ -297,11 +297,10 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 24: with the height profile's valleys bridged (cycle_version 5) the "
-    "hydraulic forwarder's cycle is 27.76 s against a bound of 19.70 s (1.41x, both claws "
-    "at their flow limit; the bound is now the time-optimal motion along the straight "
-    "joint move, no longer the generator's own time there, 24.34 s, which was none), "
-    "swing 2.7 deg",
+    reason="issue 24: with the held log planned at its yaw and its swing damped while it "
+    "is lowered (cycle_version 7) the hydraulic forwarder's cycle is 26.55 s against a bound "
+    "of 19.77 s (1.34x; the bound is the time-optimal motion along the straight joint move), "
+    "swing at the release 1.8 deg",
 )
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
     import sims
@@ -319,9 +318,9 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 24: with the height profile's valleys bridged (cycle_version 5) the "
-    "direct motors' cycle is 28.15 s against a bound of 19.54 s (1.44x; the time-optimal "
-    "motion along the straight joint move, jerk dropped)",
+    reason="issue 24: with the held log planned at its yaw and its swing damped while it "
+    "is lowered (cycle_version 7) the direct motors' cycle is 26.91 s against a bound of "
+    "19.60 s (1.37x; the time-optimal motion along the straight joint move, jerk dropped)",
 )
 def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
     import sims
@@ -347,7 +346,7 @@ def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(m
         return automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
 
     r = run()
-    assert r["completed"] and r["mode_params"]["cycle_version"] == 5
+    assert r["completed"] and r["mode_params"]["cycle_version"] == 7
     pilot_condition = automation.condition
 
     def version_1(pilot, name):
@@ -359,3 +358,35 @@ def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(m
     assert old["cycle_s"] == pytest.approx(32.67, abs=1e-6)
     assert r["cycle_s"] < old["cycle_s"] and r["swing_deg"] < old["swing_deg"]
     assert r["swing_last_s_deg"] < old["swing_last_s_deg"]
+
+
+@pytest.mark.parametrize("actuators", ["direct", "hydraulic"])
+def test_the_swing_is_damped_while_the_log_is_lowered(monkeypatch, actuators):
+    """cycle_version 7 against 6 (the same paths): the tip following the grapple's swing
+    while the log is lowered into the bunk leaves less swing over the last second before
+    the release (6: 2.0 deg on the direct motors, 3.3 on the hydraulic drive, the swing
+    the corner into the descent set going)."""
+    import sims
+    from atvs_study.bench import automation
+    from atvs_study.bench.config import Progress
+    from atvs_study.bench.run import pilot_system_options
+
+    cfg = BenchConfig()
+    pilot_condition = automation.condition
+
+    def run(version: int) -> dict:
+        def condition(pilot, name):
+            c, params = pilot_condition(pilot, name)
+            return c, {**params, "cycle_version": version}
+
+        monkeypatch.setattr(automation, "condition", condition)
+        opts = {**pilot_system_options("forwarder830-v1", cfg), "actuators": actuators}
+        if actuators != "hydraulic":
+            opts.pop("hydraulic_tuning", None)
+        system = sims.make("forwarder830-v1", **opts)
+        return automation.bench_automation(system, cfg, Progress(1, enabled=False))
+
+    old, new = run(6), run(7)
+    assert old["completed"] and new["completed"]
+    assert new["swing_last_s_deg"] < 0.75 * old["swing_last_s_deg"]
+    assert new["cycle_s"] <= old["cycle_s"] + 0.1  # and it costs no more than a few periods

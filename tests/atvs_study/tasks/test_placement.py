@@ -45,3 +45,41 @@ def test_forwarder_logs_placed_by_the_automation_clear_the_gate(log):
     assert front < gate.center[0] - gate.half_size[0]
     bunk = scene.region("bunk")
     assert abs(x - bunk.center[0]) <= bunk.half_size[0] and y == pytest.approx(bunk.center[1])
+
+
+def test_a_log_swinging_on_the_grapple_keeps_the_clearance_from_the_gate():
+    # the log's surface, its axis's end moved toward the gate by a swing of SWING_TOL on
+    # a grapple hanging `hang` below the tip, is CLEARANCE from the gate; the end margin
+    # alone (0.3 m to the axis's end) leaves 0.15 m to the surface of a log of 0.15 m
+    import math
+
+    from atvs_study.tasks.placement import CLEARANCE, SWING_TOL, place_spot
+
+    half, r, hang = 1.7, 0.15, 1.3
+    x, y = place_spot(REGION, [GATE], half, r, hang)
+    gate_back = GATE.center[0] - GATE.half_size[0]
+    surface = x + half + r + hang * math.sin(SWING_TOL)
+    assert y == 0.0 and gate_back - surface >= CLEARANCE - 1e-9
+    x_old, _ = place_xy(REGION, [GATE], half, r)
+    assert gate_back - (x_old + half + r + hang * math.sin(SWING_TOL)) < CLEARANCE
+
+
+@pytest.mark.parametrize("actuators", ["direct", "hydraulic"])
+def test_the_simulated_operator_aims_where_the_automation_sets_the_log_down(actuators):
+    # one rule for both (module doc of `placement`): the automation of a new trial (the
+    # mode's default cycle_version) and the simulated operator, for every log
+    import sims
+    from atvs_study.modes import brief_for
+    from atvs_study.operators.motor import OperatorParams
+    from atvs_study.operators.pick_and_place import PickAndPlace
+    from atvs_study.operators.sticks import TipStickLayout
+    from tests.atvs_study.modes_support import arbiter_for
+
+    system = sims.make("forwarder830-v1", actuators=actuators)
+    obs = system.reset(scenario=None, seed=1)
+    task = arbiter_for(system, "autonomous").task
+    layout = TipStickLayout.for_system(system, brief_for(system, "manual").sticks)
+    operator = PickAndPlace(system.scene(), task.goal, OperatorParams(), layout)
+    for log in range(len(system.scene().log_length)):
+        aim = operator._place_xy(log, obs)
+        np.testing.assert_array_equal(aim, task._place_point(obs, log)[:2])

@@ -339,15 +339,15 @@ def test_on_hydraulic_actuators_the_tip_keeps_to_the_timed_speed():
     assert _tip_lag_behind_the_generator(2) >= 0.12
 
 
-def _executed_place_leg(system) -> dict:
-    """One autonomous forwarder cycle with cycle_version 6 up to the release: along the
+def _executed_place_leg(system, version: int) -> dict:
+    """One autonomous forwarder cycle with ``cycle_version`` up to the release: along the
     to_place leg, the least Euclidean gap between the held log's capsule (its real length
     and radius, at its recorded pose) and every obstacle, how far the recorded yaw strays
     from the planned one, and how low the log goes against where it began."""
     from atvs_study.bench.automation import swing_angle
     from atvs_study.control.planner import box_distance
 
-    arb = arbiter_for(system, "autonomous", cycle_version=6)
+    arb = arbiter_for(system, "autonomous", cycle_version=version)
     scene = system.scene()
     task = arb.task
     out: dict = {"gap": np.inf, "yaw_err": 0.0, "planned": set(), "lowest": np.inf, "swing": 0}
@@ -389,17 +389,19 @@ def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
     assert r["lowest"] >= r["start_low"] - 0.02  # never lower than off the ground
 
 
-def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors():
-    """cycle_version 6: the log planned at its yaw and turned to it; the executed log
+@pytest.mark.parametrize("version", [6, 7])
+def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(version):
+    """cycle_version 6 and 7 (the tip following the swing while lowering): the log planned at its yaw and turned to it; the executed log
     (the recorded pose, not the plan) stays the clearance from the stakes, the gate, the
     cab and the frames, with its yaw within the tolerance the plan grew the log by and
     the grapple's swing within the one the place's end margin is kept for."""
     _assert_the_executed_log_keeps_the_clearance(
-        _executed_place_leg(make_system("forwarder830-v1"))
+        _executed_place_leg(make_system("forwarder830-v1"), version)
     )
 
 
-def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive():
+@pytest.mark.parametrize("version", [6, 7])
+def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive(version):
     """… and on the hydraulic drive, whose grapple swings 4-5° while the log is lowered
     into the bunk: with the place's end margin only (0.3 m to the axis's end) the log's
     end came to 0.12 m of the front gate (version 5: 0.147 m)."""
@@ -407,4 +409,4 @@ def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive():
 
     system = sims.make("forwarder830-v1", actuators="hydraulic")
     system.reset(seed=0)
-    _assert_the_executed_log_keeps_the_clearance(_executed_place_leg(system))
+    _assert_the_executed_log_keeps_the_clearance(_executed_place_leg(system, version))
