@@ -56,7 +56,9 @@ swing left at the release is the one the corner into the descent sets going, 2.7
 before it (the tip's horizontal braking ends within a fraction of a swing period); left
 to itself the release caught it at whatever phase the stop came to (direct motors,
 version 6: 1.58° at the release, 2.0° over its last second; version 7: 0.26° and 0.39°;
-hydraulic: 0.60° and 3.3° against 1.81° and 1.94°, a lean the damping leaves).
+hydraulic: 0.60° and 3.3° against 1.81° and 1.94°: there the grapple leans, the log
+gripped 5.8 cm off its middle, which no motion of the tip takes away; the damping, which
+acts on the offset, chases the lean and sets the log down 3 cm further from the gate).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.

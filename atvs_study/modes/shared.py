@@ -184,10 +184,10 @@ def brief_for(
 def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     """``config`` as the work cycle ran with ``cycle_version = version`` (`modes.base`).
     Before 7 the swing of a log lowered into place was left to itself
-    (`TaskConfig.swing_damp`); before 6 a held log was planned as the disc of half its length, the rotator turned
-    it to the place's yaw at once and the place kept the end margin alone
-    (`TaskConfig.oriented`); before 5 the planner
-    took the lowest height profile, valleys and all
+    (`TaskConfig.swing_damp`); before 6 a held log was planned as the disc of half its
+    length, the rotator turned it to the place's yaw at once and the place kept the end
+    margin alone (`TaskConfig.oriented`); before 5 the planner took the lowest height
+    profile, valleys and all
     (`TaskConfig.bridge`); before 4 the timing braked for a slower stretch ahead as if
     from zero acceleration and without the stop at the end in view
     (`TaskConfig.end_aware`); before 3 the timed speed is commanded as the generator has

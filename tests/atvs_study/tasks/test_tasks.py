@@ -391,8 +391,9 @@ def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
 
 @pytest.mark.parametrize("version", [6, 7])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(version):
-    """cycle_version 6 and 7 (the tip following the swing while lowering): the log planned at its yaw and turned to it; the executed log
-    (the recorded pose, not the plan) stays the clearance from the stakes, the gate, the
+    """cycle_version 6 and 7 (the tip following the swing while lowering): the log
+    planned at its yaw and turned to it; the executed log (the recorded pose, not the
+    plan) stays the clearance from the stakes, the gate, the
     cab and the frames, with its yaw within the tolerance the plan grew the log by and
     the grapple's swing within the one the place's end margin is kept for."""
     _assert_the_executed_log_keeps_the_clearance(
