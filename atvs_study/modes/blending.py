@@ -16,6 +16,18 @@ references are added to the automation's before the PID controllers.
    `ROUNDING` seconds of travel ahead along the path) instead of jumping there: the new
    paths have corners a fixed direction per segment would turn into steps of every
    joint's reference.
+   That turn cuts the corner, and the progress crosses onto the next segment while the
+   tip is still beside its line. Up to ``blend_version`` 1 the segment's direction then
+   kept that cut to the segment's end: into the last segment, the descent onto the
+   place, the loader's load came down 0.12–0.16 m short of the place point with nobody
+   at the sticks (its poles leave a 3.0–3.5 m log 0.2–0.4 m each side; it hit the near
+   one in half of a dry run's trials), and the leg, which arrives only within
+   ``arrive_tol`` of its end, ended by stalling. From version 2 the automation takes
+   back on the last segment the offset from its line that the tip had as the progress
+   came onto it (`rejoin`): it steers the offset, less the part its own motion has
+   already taken back since, out over `ROUNDING` seconds of travel. It reads the tip
+   once, as the progress changes segment; what the operator's stick does on the
+   segment after that it still does not see, so a push there stays where it put the tip.
 ``feedback = true`` (§6.1.2): the automation re-aims from where the tip is every period
    (at the same point ahead along the path),
    and it is told the operator's reference, so it does not treat the operator's action as
@@ -66,6 +78,18 @@ SPEC = ModeSpec(
             name="feedback",
             default=False,
             doc="the automation re-aims and is told the operator's reference (§6.1.2)",
+        ),
+        ParamSpec(
+            name="blend_version",
+            default=2,
+            minimum=1,
+            maximum=2,
+            recorded=1,
+            doc="2: without feedback, on a leg's last segment (the descent to the pick or "
+            "place point) the automation takes back the offset from the segment's line "
+            "that the tip had as the progress came onto it (the rounded corner's cut); "
+            "1: the segment's direction to its end, the cut kept (0.16 m beside the "
+            "loader's place point; before issue 15)",
         ),
         ParamSpec(
             name="deflection_start",
@@ -130,6 +154,18 @@ def rate_limit(
     return max(target, current - step)
 
 
+def across(v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The part of ``v`` across the unit direction ``u``."""
+    return v - float(v @ u) * u
+
+
+def rejoin(along: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """The blind direction on a segment with ``offset`` still to take back: the chord
+    ``along`` the segment (the way point ahead from the progress point) less the offset,
+    so the tip closes it over the chord's length."""
+    return along - offset
+
+
 def yield_to_operator(auto: np.ndarray, op: np.ndarray) -> np.ndarray:
     """§6.1.2: per joint the automation gives way by as much as the operator asks for,
     ``sign(a)·max(|a| − |op|, 0)``. Where they agree the sum is then the larger of the
@@ -148,6 +184,13 @@ class Blending:
         self.d1 = float(params["deflection_full"])
         self.t_take = float(params["takeover_time"])
         self.t_hand = float(params["handback_time"])
+        # blend_version 2 without feedback: the last segment's offset still to take back
+        # (module docstring), and the path it belongs to
+        self.rejoins = int(params["blend_version"]) >= 2 and not self.feedback
+        self._offset = np.zeros(3)
+        self._offset_path: np.ndarray | None = None
+        self._v_auto = np.zeros(3)  # the tip velocity the automation asked for
+        self._u_last = np.zeros(3)  # the last segment's direction
         self.profile = SpeedProfile(
             cruise=float(params["speed"]),
             accel=float(params["accel"]),
@@ -172,6 +215,10 @@ class Blending:
         a_ref[m.claw] = 0.0
         target = target_authority(op.deflection, self.d0, self.d1)
         self.alpha = rate_limit(self.alpha, target, auto.dt, self.t_take, self.t_hand)
+        if self._offset_path is not None:
+            # what the automation's own share of the blend takes back of the offset; the
+            # operator's share is not counted: the automation does not see it
+            self._offset = self._offset + (1.0 - self.alpha) * auto.dt * self._v_last_across()
         touching = op.deflection > 0
         if touching:
             op_eff = motion
@@ -215,8 +262,30 @@ class Blending:
             d = ahead - obs.tip
         else:
             d = ahead - point_at(path, leg.s, cum=cum)  # blind to where the operator put it
+            if self.rejoins:
+                d = self._rejoin(d, path, i, obs.tip)
             if i == len(path) - 2 and float((end - obs.tip).dot(end - path[i])) <= 0:
                 d = np.zeros(3)  # past the end of the last segment: stop
         n = vnorm(d)
         v = d / n * speed if n > 1e-9 else np.zeros(3)
+        self._v_auto = v
         return self.machine.ik(obs, v)
+
+    def _rejoin(self, d: np.ndarray, path: np.ndarray, i: int, tip: np.ndarray) -> np.ndarray:
+        """blend_version 2: on the last segment of ``path``, the chord ``d`` less the
+        offset still to take back; the offset is read from the tip once, as the progress
+        comes onto the segment (a new path: a new leg or a re-plan)."""
+        if i != len(path) - 2:
+            self._offset_path = None
+            return d
+        u = path[i + 1] - path[i]
+        u = u / vnorm(u)
+        self._u_last = u
+        if self._offset_path is not path:
+            self._offset_path = path
+            self._offset = across(tip - path[i], u)
+        return rejoin(d, across(self._offset, u))
+
+    def _v_last_across(self) -> np.ndarray:
+        """The automation's asked-for tip velocity across the last segment."""
+        return across(self._v_auto, self._u_last)

@@ -4,10 +4,20 @@ smoothly, with no step in the references; the gain law and the §6.1.2 feedback 
 import numpy as np
 import pytest
 
+from atvs_study.control.trajectory import segment_index
 from atvs_study.modes.blending import rate_limit, smoothstep, target_authority, yield_to_operator
 from atvs_study.operators.base import OperatorInput
 from sims.base import JointRole
-from tests.atvs_study.modes_support import SYSTEMS, Scripted, arbiter_for, buttons, make_system, run
+from sims.loader2d.dimensions import POLE_HALF_WIDTH, POLE_HEIGHT, STORE_CENTER, STORE_HALF_WIDTH
+from tests.atvs_study.modes_support import (
+    SYSTEMS,
+    Scripted,
+    arbiter_for,
+    buttons,
+    grip_script,
+    make_system,
+    run,
+)
 
 
 def test_gain_law_numbers():
@@ -81,3 +91,64 @@ def test_without_feedback_the_automation_keeps_its_direction():
     auto = recs[-1].cmd.automation_ref[system.spec.indices(JointRole.TIP)]
     v = np.array([auto[0], 0.0, auto[1]])  # gantry: trolley is x, hoist is z
     np.testing.assert_allclose(np.cross(v, seg), 0.0, atol=1e-9)
+
+
+def _lowered_into_the_store(**params):
+    """Hands-off blending without feedback on the loader, the operator working only the
+    claws, over the to_place leg: the held log's room to the nearer pole as its
+    underside passes the pole tops (a pole's inner face from the store's centre, less
+    the log's half length and its centre's offset from the store's centre), the tip's
+    distance from the leg's end and how long the leg had stalled at the release, and
+    the largest part of the automation's direction across its segment along the move."""
+    system = make_system("loader2d-v1")
+    arb = arbiter_for(system, "blending", feedback=False, **params)
+    scene = system.scene()
+    inner = STORE_HALF_WIDTH - POLE_HALF_WIDTH  # the store's centre to a pole's inner face
+    seen: dict[str, float] = {"across": 0.0}
+    legs = []
+
+    def at_release(rec):
+        task, obs = arb.task, rec.obs
+        leg = task.leg
+        if task.state == "to_place:move" and leg.s < leg.cum[-2] - 1.0:
+            i = segment_index(leg.path, leg.s, cum=leg.cum)
+            seg = leg.path[i + 1] - leg.path[i]
+            auto = rec.cmd.automation_ref[system.spec.indices(JointRole.TIP)]
+            v = np.array([auto[0], 0.0, auto[1]])  # gantry: trolley is x, hoist is z
+            off = float(np.linalg.norm(np.cross(v, seg))) / float(np.linalg.norm(seg))
+            seen["across"] = max(seen["across"], off)
+        if task.state == "to_place:down" and obs.held:
+            k = obs.held[0]
+            legs[:] = [leg]
+            if "room" not in seen and obs.log_pos[k][2] - scene.log_radius[k] <= POLE_HEIGHT:
+                dx = abs(float(obs.log_pos[k][0]) - STORE_CENTER["store_b"])
+                seen["room"] = inner - 0.5 * scene.log_length[k] - dx
+        if task.state == "release" and legs:
+            seen["off_end"] = float(np.linalg.norm(obs.tip - legs[0].target))
+            seen["stalled"] = legs[0].stalled_for
+            return True
+        return False
+
+    run(system, arb, Scripted(grip_script(arb)), 40.0, until=at_release)
+    assert "off_end" in seen and "room" in seen, f"no release; stopped in {arb.state}"
+    return arb, seen
+
+
+def test_without_feedback_the_load_comes_down_on_the_place_point():
+    """Issue 15: the blind automation rounds the corner above the store by a chord, the
+    progress crosses onto the descent with the tip still 0.16 m short of its line, and
+    the segment's direction kept the cut down to the store: the log passed the pole tops
+    nearer the pole than the planner's clearance, and the leg, which arrives only within
+    ``arrive_tol`` of its end, ended by stalling there. blend_version 2 takes the cut
+    back on the descent; along the move it is as blind as before."""
+    arb, seen = _lowered_into_the_store()
+    cfg = arb.task.config
+    assert seen["off_end"] <= cfg.arrive_tol
+    assert seen["stalled"] < cfg.stall_time  # it arrived, it did not stall
+    assert seen["room"] >= cfg.clearance
+    assert seen["across"] < 1e-9  # blind: along its segment, wherever the tip is
+    # recorded trials (blend_version 1) keep the cut
+    arb, old = _lowered_into_the_store(blend_version=1)
+    assert old["off_end"] > 2 * cfg.arrive_tol
+    assert old["stalled"] >= cfg.stall_time
+    assert old["room"] < cfg.clearance

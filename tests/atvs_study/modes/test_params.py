@@ -59,3 +59,6 @@ def test_recorded_defaults_are_what_trials_from_before_a_parameter_ran_with():
     # issue 15: a replanning trial recorded before replan_version re-plans between stakes
     assert mode_spec("replanning").resolve({})["replan_version"] == 2
     assert mode_spec("replanning").recorded_defaults() == {"cycle_version": 1, "replan_version": 1}
+    # issue 15: a blending trial recorded before blend_version kept its corner's cut
+    assert mode_spec("blending").resolve({})["blend_version"] == 2
+    assert mode_spec("blending").recorded_defaults() == {"cycle_version": 1, "blend_version": 1}
