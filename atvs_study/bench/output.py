@@ -89,7 +89,7 @@ def _loop_lines(loops: Mapping[str, Any]) -> list[str]:
 def _recording_lines(recording: Mapping[str, Any]) -> list[str]:
     out = [
         "",
-        "Recording (same trial, recorder on vs off) and rerun export",
+        "Recording (same trial, recorder on vs off, in CPU time) and rerun export (wall)",
         f"{'system':<16} {'trial s':>7} {'off ms/s':>9} {'on ms/s':>8} {'parquet s':>9} "
         f"{'overhead':>9} {'rerun s':>8} {'per 60 s':>9} {'MB/min':>7}",
     ]

@@ -32,8 +32,14 @@ def bench_recording(
     best = {"off": math.inf, "on": math.inf, "close": math.inf}
     record_phase = math.inf
     tdir = None
+    # In CPU time, not wall time: on a shared host the wall clock also counts the time the
+    # process waited for a core, which at load 1-4 moved a 60 s trial by more than the
+    # recorder costs (stop 29 read 25.8 % on the forwarder, 7.2 % in CPU time, 6 pairs).
+    # The loop runs in this thread (thread CPU); the close may use Arrow's threads
+    # (process CPU). Each repetition swaps which run goes first, so a drift of the host
+    # between the two does not always fall on the same side.
     for rep in range(cfg.repeat):
-        for on in (False, True):
+        for on in (False, True) if rep % 2 == 0 else (True, False):
             system.reset(scenario=pilot.scenario, seed=cfg.seed)
             build = study_trial(
                 system, pilot, mode, seed=cfg.seed, record_dir=(tmp / "rec") if on else None
@@ -42,16 +48,16 @@ def bench_recording(
             loop = Loop(
                 system, parts.operator, parts.arbiter, config=pilot.config, recorder=parts.recorder
             )
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             loop.run(cfg.record_seconds)
-            elapsed = time.perf_counter() - t0
+            elapsed = time.thread_time() - t0
             best["on" if on else "off"] = min(best["on" if on else "off"], elapsed)
             if on:
                 record_phase = min(record_phase, loop.phase_seconds()["record"])
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 assert parts.close is not None
                 parts.close()
-                best["close"] = min(best["close"], time.perf_counter() - t0)
+                best["close"] = min(best["close"], time.process_time() - t0)
                 tdir = tmp / "rec" / f"{name}-{mode}-{rep + 1}"
     assert tdir is not None
     write_json_atomic(
@@ -76,6 +82,7 @@ def bench_recording(
     parquet_bytes = (tdir / SAMPLES_PARQUET).stat().st_size
     return {
         "mode": mode,
+        "clock": "cpu",  # loop: thread CPU time, close: process CPU time
         "seconds": seconds,
         "rows": round(seconds * pilot.config.control_rate),
         "loop_off_ms_per_sim_s": 1e3 * best["off"] / seconds,
