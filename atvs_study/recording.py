@@ -10,14 +10,16 @@ Data flow while a trial runs::
                                   ▼
                               samples.parquet      schema version in the key-value metadata
 
-The stream is written through an unbuffered file, so once ``write_batch`` returns the
-batch is in the operating system's hands: a killed process loses at most the rows since
-the last flush (≤ 1 s). A batch torn by the kill is dropped when the stream is read
+The stream goes through a buffer emptied into the file after every batch (one write
+call a batch, not one a column buffer), so once `Recorder.flush` returns the batch is in
+the operating system's hands: a killed process loses at most the rows since the last
+flush (≤ 1 s). A batch torn by the kill is dropped when the stream is read
 back; the batches before it are whole. ``events.jsonl`` is flushed line by line, and
 JSON files are replaced atomically (temporary file, fsync, ``os.replace``).
 
-`record` does a fixed number of array assignments per step and allocates nothing but
-the row's ``state`` string reference; the column arrays are built once per flush.
+`record` copies a step into one row of float buffer (a few concatenations into it) and
+allocates nothing but the row's ``state`` string reference; the column arrays are built
+once per flush, all float32 columns in one pass.
 """
 
 from __future__ import annotations
@@ -304,54 +306,47 @@ class Recorder:
         self.stream_path = self.dir / SAMPLES_STREAM
         self.parquet_path = self.dir / SAMPLES_PARQUET
         self.schema = sample_schema(joints, n_logs, metadata, resolution)
-        # per column family, the quantum of each of its columns (0: kept as it is)
         res = dict(resolution or {})
-        names = [n for n, _ in sample_columns(joints, n_logs)]
-        floats32 = {n for n, kind in sample_columns(joints, n_logs) if kind == pa.float32()}
-        if not set(res) <= floats32:
-            wrong = sorted(set(res) - floats32)
+        columns = sample_columns(joints, n_logs)
+        floats32 = [n for n, kind in columns if kind == pa.float32()]
+        if not set(res) <= set(floats32):
+            wrong = sorted(set(res) - set(floats32))
             raise ValueError(f"resolution names columns that are not float32 samples: {wrong}")
-
-        def quanta(first: str, count: int) -> np.ndarray:
-            i = names.index(first)
-            return np.array([res.get(n, 0.0) for n in names[i : i + count]])
-
-        self._q_joint = [
-            quanta(f"{p}{joints[0]}", len(joints)) if joints else np.zeros(0)
-            for p in ("q_", "qd_", "ref_op_", "ref_auto_", "ref_", "u_")
-        ]
-        self._q_pose = quanta("tip_x", 11)  # claw_opening follows the grapple quaternion
-        self._q_logs = quanta("log0_x", 7 * n_logs) if n_logs else np.zeros(0)
-        self._q_guide = quanta("guide_lx", 4)
-        self._q_tail = quanta("authority", 2)  # authority, disagreement
-        self._q_points = quanta("closest_x", 6)
+        # The float32 columns, in the schema's order, are one row of `_f32` per step; the
+        # quantum of each (0: kept as it is). ``held`` (int32) stands between the pose
+        # and the logs in the schema, so the columns are put back around it at flush.
+        self._quanta = np.array([res.get(n, 0.0) for n in floats32])
+        nj = len(joints)
+        self._held_at = 6 * nj + 11  # joints (q, qd, ref_op, ref_auto, ref, u), pose
+        self._logs_end = self._held_at + 7 * n_logs
+        self._refs = (2 * nj, 3 * nj, 4 * nj)  # ref_op and ref_auto, for the disagreement
+        self._gap_at = floats32.index("disagreement")
         self.rows = 0  # rows written to the stream so far
         self.batches = 0
         self._cap = int(rows_per_flush)
         self._flush_seconds = flush_seconds
         self._monotonic = monotonic
-        nj, cap = len(joints), self._cap
+        cap = self._cap
         self._n = 0
-        # One buffer per column family; each record() writes one row of each.
         self._step = np.zeros(cap, dtype=np.int64)
         self._t = np.zeros(cap)
         self._ax = np.zeros((cap, len(AXES)))
         self._btn = np.zeros((cap, len(BUTTONS)), dtype=bool)
-        self._joint = np.zeros((6, cap, nj))  # q, qd, ref_op, ref_auto, ref, u
-        self._pose = np.zeros((cap, 11))  # tip xyz, grapple xyz, grapple quat wxyz, claw
+        # float64 until the flush rounds and casts them, as the values were handed over
+        self._f32 = np.zeros((cap, len(floats32)))
+        self._logs_view = self._f32[:, self._held_at : self._logs_end].reshape(cap, n_logs, 7)
         self._held = np.zeros(cap, dtype=np.int32)
-        self._logs = np.zeros((cap, n_logs, 7))
-        self._guide = np.zeros((cap, 4))
-        self._authority = np.zeros(cap)
-        self._points = np.zeros((cap, 6))  # closest xyz, carrot xyz
         self._state: list[str] = [""] * cap
         self._lsl_time = np.full(cap, np.nan)
         self._n_logs = n_logs
-        self._sink = pa.OSFile(str(self.stream_path), "wb")  # unbuffered: writes reach the OS
+        self._file = pa.OSFile(str(self.stream_path), "wb")
+        # Emptied into the file after every batch (`_write`): the IPC writer writes each
+        # column buffer on its own, which unbuffered were ~150 write calls a batch.
+        self._sink = pa.BufferedOutputStream(self._file, buffer_size=1 << 20)
         self._writer = pyarrow.ipc.new_stream(self._sink, self.schema)
         # The writer defers the schema message until the first batch; an empty batch puts
         # it on disk now, so even a trial killed before its first flush reads back.
-        self._writer.write_batch(pa.RecordBatch.from_pylist([], schema=self.schema))
+        self._write(pa.RecordBatch.from_pylist([], schema=self.schema))
         self._last_flush = monotonic()
         self.closed = False
 
@@ -364,28 +359,21 @@ class Recorder:
         self._t[i] = step.t
         self._ax[i] = step.inp.axes
         self._btn[i] = step.inp.buttons
-        j = self._joint
-        j[0, i] = obs.q
-        j[1, i] = obs.qd
-        j[2, i] = cmd.operator_ref
-        j[3, i] = cmd.automation_ref
-        j[4, i] = cmd.qd_ref
-        j[5, i] = step.u
-        p = self._pose[i]
-        p[0:3] = obs.tip
-        p[3:6] = obs.grapple_pos
-        p[6:10] = obs.grapple_quat
-        p[10] = obs.claw_opening
         self._held[i] = len(obs.held)
+        # one row in the schema's order: the joints and the pose in one concatenation
+        # (cheaper than ten assignments), the rest assigned
+        row, a, b = self._f32[i], self._held_at, self._logs_end
+        joints = (obs.q, obs.qd, cmd.operator_ref, cmd.automation_ref, cmd.qd_ref, step.u)
+        pose = (obs.tip, obs.grapple_pos, obs.grapple_quat, (obs.claw_opening,))
+        np.concatenate([*joints, *pose], out=row[:a])
         if self._n_logs:
-            logs = self._logs[i]
+            logs = self._logs_view[i]
             logs[:, :3] = obs.log_pos
             logs[:, 3:] = obs.log_quat
-        self._guide[i] = cmd.guidance.reshape(4)
-        self._authority[i] = cmd.authority
-        pts = self._points[i]
-        pts[0:3] = _NAN3 if cmd.closest is None else cmd.closest
-        pts[3:6] = _NAN3 if cmd.carrot is None else cmd.carrot
+        row[b : b + 4] = cmd.guidance.reshape(4)
+        row[b + 4] = cmd.authority  # b + 5, the disagreement, is filled at flush
+        row[b + 6 : b + 9] = _NAN3 if cmd.closest is None else cmd.closest
+        row[b + 9 : b + 12] = _NAN3 if cmd.carrot is None else cmd.carrot
         self._state[i] = cmd.state
         self._n = i + 1
         if self._n == self._cap or self._monotonic() - self._last_flush >= self._flush_seconds:
@@ -401,32 +389,35 @@ class Recorder:
         arrays += _columns(self._ax[:n], None, np.float64)
         btn = np.ascontiguousarray(self._btn[:n].T)
         arrays += [pa.array(col) for col in btn]
-        for k in range(6):
-            arrays += _columns(self._joint[k, :n], self._q_joint[k])
-        pose = _columns(self._pose[:n], self._q_pose)
-        arrays += pose[:10]
-        arrays.append(pose[10])
-        arrays.append(pa.array(self._held[:n].copy()))
-        arrays += _columns(self._logs[:n].reshape(n, self._n_logs * 7), self._q_logs)
-        arrays += _columns(self._guide[:n], self._q_guide)
+        f32 = self._f32[:n]
         # ‖ref_op − ref_auto‖ per row, vectorised here rather than per step.
-        gap = np.linalg.norm(self._joint[2, :n] - self._joint[3, :n], axis=1)
-        arrays += _columns(np.column_stack([self._authority[:n], gap]), self._q_tail)
-        arrays += _columns(self._points[:n], self._q_points)
+        op, auto, end = self._refs
+        f32[:, self._gap_at] = np.linalg.norm(f32[:, op:auto] - f32[:, auto:end], axis=1)
+        floats = _columns(f32, self._quanta)
+        arrays += floats[: self._held_at]
+        arrays.append(pa.array(self._held[:n].copy()))
+        arrays += floats[self._held_at :]
         arrays.append(pa.array(self._state[:n], type=pa.string()))
         arrays.append(pa.array(self._lsl_time[:n].copy()))
-        self._writer.write_batch(pa.RecordBatch.from_arrays(arrays, schema=self.schema))
+        self._write(pa.RecordBatch.from_arrays(arrays, schema=self.schema))
         self.rows += n
         self.batches += 1
         self._n = 0
+
+    def _write(self, batch: pa.RecordBatch) -> None:
+        self._writer.write_batch(batch)
+        self._sink.flush()  # into the file: in the OS's hands when flush() returns
+
+    def _end(self) -> None:
+        self._writer.close()
+        self._sink.close()  # flushes, and closes the file under it
 
     def close(self) -> int:
         """Flush, end the stream, convert it to ``samples.parquet``; returns the row count."""
         if self.closed:
             return self.rows
         self.flush()
-        self._writer.close()
-        self._sink.close()
+        self._end()
         self.closed = True
         return stream_to_parquet(self.dir)
 
@@ -435,8 +426,7 @@ class Recorder:
         if self.closed:
             return
         self.flush()
-        self._writer.close()
-        self._sink.close()
+        self._end()
         self.closed = True
 
 
