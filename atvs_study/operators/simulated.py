@@ -62,7 +62,9 @@ until its plan moves on, so the automation finishes the leg its own way (a stall
 that judged speed alone never saw this: the crane hunted at ≈ 0.13 m/s). Its
 co-driving command is held between looks (the automation's part of the motion is not
 in its model of its own loop). At reliance 1 it is the supervisor; nothing in it knows
-which mode it is in or how the mode combines the inputs.
+which mode it is in or how the mode combines the inputs. The release it does as a
+driver does, whatever its reliance (`SimulatedOperator._supervise`): the automation
+waits at the leg's end for the claws, and the ease-up that frees pinned claws is its own.
 
 Randomness: every draw comes from the ``numpy.random.Generator`` the caller passes in,
 so a seeded generator gives identical input sequences.
@@ -384,6 +386,21 @@ class SimulatedOperator(Operator):
                 self._track.clear()
         buttons = d.buttons if self.manual_grip else frozenset()
         if self._intervening is None:
+            if self.manual_grip and d.phase == "release":
+                # Releasing is its own work where the mode leaves the claws to it: the
+                # automation has brought the load to its leg's end and waits for the
+                # claws (then no leg runs and the mode passes the sticks through as in
+                # manual), so the ease-up that goes
+                # with pinned claws (`PickAndPlace._release`) is commanded in full, as a
+                # driver does. Co-driven, it was (1 − reliance) of the gap to an
+                # automation that does not drive, less where the input law counts the
+                # tip's motion as the automation's: the claws stayed pinned on the bunk
+                # until the release timed out and the log came up with the grapple
+                # (issue 15). The grab keeps the co-driving: there its push against the
+                # grapple riding up on the closing claws holds the grapple on the log
+                # (the grab driven in full as well dropped a log off a poor grip, one
+                # trial 43 -> 108 s).
+                return Decision(v_tip=d.v_tip, rotate=d.rotate, buttons=buttons, phase=d.phase)
             if self.share > 0:
                 return self._co_drive(p, d, buttons)
             return Decision(v_tip=np.zeros(3), buttons=buttons, phase=d.phase)

@@ -280,3 +280,38 @@ def test_a_co_driver_gives_way_when_the_crane_hunts_in_place():
     # and one standing still is the stall rule's (it takes the leg over)
     op, _ = _co_driver_on(lambda t: 0.0)
     assert [h.kind for _, h in op.interventions] == ["stall"]
+
+
+class _Releases:
+    """A task model releasing a log whose claws are pinned: it holds ``grip_open`` and
+    wants the grapple eased up at 0.1 m/s (`PickAndPlace._release`)."""
+
+    def decide(self, p: Percept) -> Decision:
+        return Decision(
+            v_tip=np.array([0.0, 0.0, 0.1]), buttons=frozenset({"grip_open"}), phase="release"
+        )
+
+
+@pytest.mark.parametrize("law", [InputLaw.VELOCITY, InputLaw.OFFSET, InputLaw.REPLAN])
+@pytest.mark.parametrize("reliance", [0.3, 0.7, 0.9])
+def test_a_co_driver_eases_a_pinned_grapple_up_as_fast_as_a_driver_does(reliance, law):
+    # Between legs (grab, release) the automation waits for the claws and the mode passes
+    # the sticks through, so the crane moves as the stick says. The co-driver works the
+    # claws and eases the grapple up as a driver does, whatever its reliance and the
+    # mode's input law: right_y (the tip's z) settles at 0.1 m/s of a 1 m/s full
+    # deflection. Before, it co-drove a gap against an automation that was not driving:
+    # (1 − reliance)·0.1 under the velocity law, less where it judged its own motion
+    # the automation's (issue 15: the claws jammed on the bunk until the release timed out).
+    params = OperatorParams(reliance=reliance, noise=0.0, tremor=0.0, dead_zone=0.0)
+    op = SimulatedOperator(_Releases(), params, LAYOUT, np.random.default_rng(0))
+    op.role, op.share, op.press_start = OperatorRole.SHARE, 1.0 - reliance, True
+    op.input_law = law
+    z = 1.0
+    for k in range(300):
+        t = k * 0.01
+        view = replace(_view(t, 0.0), tip=np.array([0.0, 0.0, z]))
+        inp = op.act(view, np.zeros((2, 2)), t)
+        z += 0.01 * LAYOUT.tip_speed * inp.axis("right_y")  # the stick alone moves the crane
+    assert inp.axis("right_y") == pytest.approx(0.1, abs=0.005)
+    assert inp.button("grip_open")
+    assert not op.interventions
