@@ -89,6 +89,7 @@ class PickAndPlaceConfig:
     min_press: float = 0.4  # shortest time the claws are worked before judging them
     min_down_speed: float = 0.1  # keep pressing down gently near a support
     release_timeout: float = 4.0  # give up waiting for the claws to open
+    open_enough: float = 0.8  # claws this far open have let go of the log
     grapple_half_width: float = 0.8  # open claws' horizontal reach from the grapple centre
     claw_reach: float = 0.35  # how far the open claw tips hang below the grapple centre
     drop_time: float = 0.3  # a held log must be gone this long to count as dropped
@@ -460,7 +461,7 @@ class PickAndPlace:
     def _release(self, p: Percept, log: int) -> Decision:
         # wait until the claws are well open
         c = self.config
-        if p.view.claw_opening > 0.8 or self._since > c.release_timeout:
+        if p.view.claw_opening > c.open_enough or self._since > c.release_timeout:
             self._enter(Phase.RETREAT)
             return Decision(v_tip=self._zero3, buttons=_OPEN, phase=self.phase)
         # Claws opening far slower than they can are pinned: closed past each other under
@@ -483,4 +484,9 @@ class PickAndPlace:
         clear = view.grapple_pos[2] > self._obstacle_top + c.claw_reach  # above every pile
         if abs(carry - view.grapple_pos[2]) < 2 * c.tolerance_z or clear:
             self._enter(Phase.APPROACH)
-        return Decision(v_tip=v, phase=self.phase, moving=True)
+        # claws the release gave up on are still opening: it keeps the button held until
+        # they are well open. Let go at the timeout, they stopped a third open and the log
+        # they still held rose with the grapple, 2 m, to drop from there once the next
+        # approach opened them (issue 15)
+        buttons = _OPEN if view.claw_opening < c.open_enough else _NONE
+        return Decision(v_tip=v, buttons=buttons, phase=self.phase, moving=True)

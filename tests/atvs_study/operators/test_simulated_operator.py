@@ -488,3 +488,36 @@ def test_a_grapple_that_will_not_open_is_eased_up_while_releasing(share, lifts):
         assert decision.v_tip[2] > 0 and np.allclose(decision.v_tip[:2], 0.0)
     else:
         assert np.allclose(decision.v_tip, 0.0)
+
+
+@pytest.mark.parametrize(("opening", "holds"), [(0.35, True), (0.85, False)])
+def test_claws_a_release_gave_up_on_are_held_open_while_the_grapple_rises(opening, holds):
+    # After the release's timeout the operator rises away (retreat). Claws still short of
+    # well open keep the open button held; let go, they stopped a third open and the log
+    # still in them rose with the grapple, 2 m, before the next approach opened them
+    # (issue 15). Well open, there is nothing left to press.
+    import dataclasses
+
+    from atvs_study.operators.pick_and_place import Phase, PickAndPlace
+    from atvs_study.operators.task_model import Percept
+
+    system, _ = _loader_and_modes()
+    start = system.read()
+    layout = TipStickLayout.for_system(system, brief_for(system, "manual").sticks)
+    task = PickAndPlace(system.scene(), GOAL, OperatorParams(), layout)
+    task.log = 0
+    task._enter(Phase.RETREAT)
+    low = np.array([0.0, 0.0, 1.5])  # the grapple just set down in the store, under the poles' tops
+    seen = dataclasses.replace(
+        start,
+        t=DT,
+        tip=start.tip - low,
+        grapple_pos=start.grapple_pos - low,
+        claw_opening=opening,
+        held=(),
+    )
+    zero = np.zeros(3)
+    decision = task.decide(Percept(seen, zero, zero, 0.1, DT))
+    assert decision.phase == Phase.RETREAT
+    assert ("grip_open" in decision.buttons) is holds
+    assert decision.v_tip[2] > 0  # rising all the same
