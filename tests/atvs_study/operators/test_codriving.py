@@ -54,12 +54,14 @@ def _run(mode: str, params: OperatorParams, mode_params=None, *, seed=0, seconds
         system, goal=GOAL, brief=brief, params=params, rng=np.random.default_rng(seed)
     )
     loop = Loop(system, op, make_arbiter(system, mode, mode_params, goal=GOAL, seed=seed))
-    sticks, moving, tips = [], [], []
+    sticks, moving, tips, phases = [], [], [], []
     for _ in range(round(seconds * 100)):
         rec = loop.step()
         sticks.append(np.abs(rec.inp.axes).sum())
         moving.append(op.task.phase in MOVING and op.intervening is None)
         tips.append(rec.obs.tip.copy())
+        phases.append(str(op.task.phase))
+    op.phase_log = np.array(phases)  # the plan's phase per step
     return np.array(sticks), np.array(moving), np.array(tips), op
 
 
@@ -84,10 +86,15 @@ def test_the_registry_tells_the_operator_what_its_stick_does_in_each_shared_mode
 def test_a_co_driver_works_the_sticks_in_the_move_phases_and_a_supervisor_does_not(mode):
     person = params_for_skill(0.5)
     driver, moving_d, _, _ = _run(mode, replace(person, reliance=0.0))
-    watcher, moving_w, _, _ = _run(mode, replace(person, reliance=1.0))
+    watcher, moving_w, _, supervisor = _run(mode, replace(person, reliance=1.0))
     assert moving_d.sum() > 300 and moving_w.sum() > 300  # seconds of move phases
     assert np.mean(driver[moving_d]) > 0.1  # pushing: a tenth of full deflection on average
-    assert np.max(watcher[moving_w]) < 1e-9  # hands off between interventions
+    # hands off between interventions — but for the release, which is its own work in
+    # every role that works the claws (the ease-up of pinned claws), whose stick its hand
+    # lets go of with its neuromuscular lag in the first second and a half after
+    released = np.convolve(supervisor.phase_log == "release", np.ones(150))[: len(watcher)] > 0
+    assert np.max(watcher[moving_w & ~released]) < 1e-9
+    assert np.max(watcher[moving_w & released], initial=0.0) < 0.05
     assert np.mean(driver[moving_d] > 0.05) > 0.3  # and not in one short burst
 
 
