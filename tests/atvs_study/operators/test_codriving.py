@@ -54,12 +54,14 @@ def _run(mode: str, params: OperatorParams, mode_params=None, *, seed=0, seconds
         system, goal=GOAL, brief=brief, params=params, rng=np.random.default_rng(seed)
     )
     loop = Loop(system, op, make_arbiter(system, mode, mode_params, goal=GOAL, seed=seed))
-    sticks, moving, tips = [], [], []
+    sticks, moving, tips, phases = [], [], [], []
     for _ in range(round(seconds * 100)):
         rec = loop.step()
         sticks.append(np.abs(rec.inp.axes).sum())
         moving.append(op.task.phase in MOVING and op.intervening is None)
         tips.append(rec.obs.tip.copy())
+        phases.append(str(op.task.phase))
+    op.phase_log = np.array(phases)  # the plan's phase per step
     return np.array(sticks), np.array(moving), np.array(tips), op
 
 
@@ -84,10 +86,15 @@ def test_the_registry_tells_the_operator_what_its_stick_does_in_each_shared_mode
 def test_a_co_driver_works_the_sticks_in_the_move_phases_and_a_supervisor_does_not(mode):
     person = params_for_skill(0.5)
     driver, moving_d, _, _ = _run(mode, replace(person, reliance=0.0))
-    watcher, moving_w, _, _ = _run(mode, replace(person, reliance=1.0))
+    watcher, moving_w, _, supervisor = _run(mode, replace(person, reliance=1.0))
     assert moving_d.sum() > 300 and moving_w.sum() > 300  # seconds of move phases
     assert np.mean(driver[moving_d]) > 0.1  # pushing: a tenth of full deflection on average
-    assert np.max(watcher[moving_w]) < 1e-9  # hands off between interventions
+    # hands off between interventions — but for the release, which is its own work in
+    # every role that works the claws (the ease-up of pinned claws), whose stick its hand
+    # lets go of with its neuromuscular lag in the first second and a half after
+    released = np.convolve(supervisor.phase_log == "release", np.ones(150))[: len(watcher)] > 0
+    assert np.max(watcher[moving_w & ~released]) < 1e-9
+    assert np.max(watcher[moving_w & released], initial=0.0) < 0.05
     assert np.mean(driver[moving_d] > 0.05) > 0.3  # and not in one short burst
 
 
@@ -280,3 +287,38 @@ def test_a_co_driver_gives_way_when_the_crane_hunts_in_place():
     # and one standing still is the stall rule's (it takes the leg over)
     op, _ = _co_driver_on(lambda t: 0.0)
     assert [h.kind for _, h in op.interventions] == ["stall"]
+
+
+class _Releases:
+    """A task model releasing a log whose claws are pinned: it holds ``grip_open`` and
+    wants the grapple eased up at 0.1 m/s (`PickAndPlace._release`)."""
+
+    def decide(self, p: Percept) -> Decision:
+        return Decision(
+            v_tip=np.array([0.0, 0.0, 0.1]), buttons=frozenset({"grip_open"}), phase="release"
+        )
+
+
+@pytest.mark.parametrize("law", [InputLaw.VELOCITY, InputLaw.OFFSET, InputLaw.REPLAN])
+@pytest.mark.parametrize("reliance", [0.3, 0.7, 0.9])
+def test_a_co_driver_eases_a_pinned_grapple_up_as_fast_as_a_driver_does(reliance, law):
+    # Between legs (grab, release) the automation waits for the claws and the mode passes
+    # the sticks through, so the crane moves as the stick says. The co-driver works the
+    # claws and eases the grapple up as a driver does, whatever its reliance and the
+    # mode's input law: right_y (the tip's z) settles at 0.1 m/s of a 1 m/s full
+    # deflection. Before, it co-drove a gap against an automation that was not driving:
+    # (1 − reliance)·0.1 under the velocity law, less where it judged its own motion
+    # the automation's (issue 15: the claws jammed on the bunk until the release timed out).
+    params = OperatorParams(reliance=reliance, noise=0.0, tremor=0.0, dead_zone=0.0)
+    op = SimulatedOperator(_Releases(), params, LAYOUT, np.random.default_rng(0))
+    op.role, op.share, op.press_start = OperatorRole.SHARE, 1.0 - reliance, True
+    op.input_law = law
+    z = 1.0
+    for k in range(300):
+        t = k * 0.01
+        view = replace(_view(t, 0.0), tip=np.array([0.0, 0.0, z]))
+        inp = op.act(view, np.zeros((2, 2)), t)
+        z += 0.01 * LAYOUT.tip_speed * inp.axis("right_y")  # the stick alone moves the crane
+    assert inp.axis("right_y") == pytest.approx(0.1, abs=0.005)
+    assert inp.button("grip_open")
+    assert not op.interventions
