@@ -143,6 +143,18 @@ def _add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="measure engine, loop, recorder and dry-run speed")
     p.add_argument("--json", help="also write the results to this JSON file")
     p.add_argument("--quick", action="store_true", help="a short run (about a minute)")
+    p.add_argument(
+        "--only",
+        metavar="SECTION",
+        help="run one section: loop, recording, automation, dry_run, interactive, actuation",
+    )
+    p.add_argument(
+        "--baseline",
+        metavar="OLD_TREE",
+        help="also dry-run each pilot copy on this checkout (PYTHONPATH=OLD_TREE), one job, "
+        "taking turns with this tree, and print this tree's CPU per simulated second over "
+        "the old one's; applies to the dry-run section only (with --only dry_run: minutes)",
+    )
     p.set_defaults(handler=_bench)
 
 

@@ -11,9 +11,11 @@ second and per control step, best of ``--repeat``.
 
 ``--baseline DIR`` measures another tree side by side in the same run (a checkout of an
 older revision, e.g. ``git worktree add /tmp/old HEAD~1``): each repetition runs the
-baseline and this tree one after the other in fresh processes, with the same recorded
-inputs, and the table shows both and the speed-up. ``--profile SYSTEM:MODE`` prints the
-cProfile of ``command`` for one pair instead (e.g. ``loader2d-v1:replanning``).
+baseline and this tree one after the other in fresh processes, the order reversed on
+every other repetition (`atvs_study.bench.trees`, shared with ``atvs bench
+--baseline``), with the same recorded inputs, and the table shows both and the
+speed-up. ``--profile SYSTEM:MODE`` prints the cProfile of ``command`` for one pair
+instead (e.g. ``loader2d-v1:replanning``).
 ``--clock cpu`` times ``command`` with the thread's CPU time instead of the wall clock:
 on a machine shared with other work (more runnable processes than cores) the wall clock
 also counts the time the process waited for a core, which swamps the differences.
@@ -27,8 +29,6 @@ import cProfile
 import json
 import os
 import pstats
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -174,16 +174,11 @@ def _child(inputs: Path, seed: int, clock: str) -> None:
 
 
 def _run_tree(root: Path, inputs: Path, seed: int, clock: str) -> dict[str, dict[str, float]]:
-    env = dict(os.environ, PYTHONPATH=str(root))
-    res = subprocess.run(
-        [sys.executable, __file__, "--child", str(inputs), "--seed", str(seed), "--clock", clock],
-        env=env,
-        cwd=root,
-        check=True,
-        capture_output=True,
-        text=True,
+    from atvs_study.bench.trees import run_in_tree
+
+    return run_in_tree(
+        root, [__file__, "--child", str(inputs), "--seed", str(seed), "--clock", clock]
     )
-    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -201,6 +196,7 @@ def main() -> None:
     if args.child is not None:
         _child(args.child, args.seed, args.clock)
         return
+    from atvs_study.bench.trees import alternating  # here: a --child may run an older tree
     from atvs_study.modes import mode_names
 
     if args.profile:
@@ -218,12 +214,11 @@ def main() -> None:
         np.savez(inputs, **arrays)
         trees = {"this": ROOT} if args.baseline is None else {"base": args.baseline, "this": ROOT}
         best: dict[str, dict[str, dict[str, float]]] = {t: {} for t in trees}
-        for _ in range(args.repeat):
-            for tree, root in trees.items():
-                for key, r in _run_tree(root, inputs, args.seed, args.clock).items():
-                    old = best[tree].get(key)
-                    if old is None or r["ms_per_sim_s"] < old["ms_per_sim_s"]:
-                        best[tree][key] = r
+        for _, tree in alternating(tuple(trees), args.repeat):
+            for key, r in _run_tree(trees[tree], inputs, args.seed, args.clock).items():
+                old = best[tree].get(key)
+                if old is None or r["ms_per_sim_s"] < old["ms_per_sim_s"]:
+                    best[tree][key] = r
     print(
         f"tasks phase (SharedControl.command), best of {args.repeat}, {args.seconds:g} sim s, "
         f"{args.clock} clock"

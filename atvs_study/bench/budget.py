@@ -36,7 +36,7 @@ def _short(system: str) -> str:
 def budget(results: Mapping[str, Any]) -> list[Goal]:
     """The goals of the performance budget against the measured values.
 
-    Long (about 135 lines) on purpose: one goal after another, each read from the same
+    Long (about 150 lines) on purpose: one goal after another, each read from the same
     measurements, as the README's budget lists them."""
     goals: list[Goal] = []
     loops = results.get("loop", {})
@@ -108,6 +108,17 @@ def budget(results: Mapping[str, Any]) -> list[Goal]:
                 target=1.8,
                 better="higher",
                 unit="×",
+            )
+        )
+    for name, x in (dry.get("baseline") or {}).get("systems", {}).items() if dry else ():
+        goals.append(
+            Goal(
+                goal=f"{_short(name)} dry-run speed falls ≤ 20 % against the baseline tree",
+                measured=-100.0 * x["speed_change"],
+                target=20.0,
+                better="lower",
+                unit=" %",
+                note=f"CPU per simulated s {x['cpu_ratio']:.2f}× the old tree's",
             )
         )
     cluster = dry.get("cluster") if dry else None

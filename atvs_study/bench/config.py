@@ -38,6 +38,9 @@ class BenchConfig:
     interactive_mode: str = "guidance"
     seed: int = 0
     protocols_dir: Path = PROTOCOLS_DIR
+    # another checkout (e.g. ``git worktree add /tmp/old REV``) whose dry runs the dry-run
+    # section repeats beside this tree's, in CPU time (`dryrun_throughput.against_baseline`)
+    baseline: Path | None = None
 
     def __post_init__(self) -> None:
         if self.repeat < 1:

@@ -4,7 +4,14 @@ side, and the whole pilot's estimate from the pool's throughput.
 
 The cluster runs are timed like the pool runs, start-up included (the pool spawns its
 processes, the cluster its scheduler and nannies), so the overhead at equal workers is
-what a user of ``--cluster local:N`` pays over ``--jobs N``."""
+what a user of ``--cluster local:N`` pays over ``--jobs N``.
+
+Each row also has the CPU time of the run (this process and the workers it started) per
+simulated second of trial, which does not depend on how busy the host is. With
+``BenchConfig.baseline`` (``atvs bench --baseline OLD_TREE``) each system's pilot copy is
+also dry-run with one job in child interpreters, the old tree's pilot on the old tree and
+this tree's on this one, taking turns, and the section gives this tree's CPU per
+simulated second over the old tree's (issue 15: the dry-run speed falls by ≤ 20 %)."""
 
 from __future__ import annotations
 
@@ -14,6 +21,7 @@ from typing import Any
 
 from atvs_study.bench.config import PILOT_PARTICIPANTS, PILOTS, BenchConfig, Progress
 from atvs_study.bench.pilot_copies import write_protocol
+from atvs_study.bench.trees import THIS_TREE, alternating, cpu_seconds, run_in_tree
 from atvs_study.cluster import ClusterSpec
 from atvs_study.data_layout import TRIAL_FILE
 
@@ -27,8 +35,8 @@ def _trial_durations(folder: Path) -> list[float]:
     return out
 
 
-def _throughput(summary: Any) -> dict[str, Any]:
-    """One timed dry run's row: trials run and planned, wall time and throughput."""
+def _throughput(summary: Any, cpu_s: float) -> dict[str, Any]:
+    """One timed dry run's row: trials run and planned, wall and CPU time, throughput."""
     sim = sum(_trial_durations(summary.out))
     return {
         "trials": summary.ran,
@@ -36,7 +44,20 @@ def _throughput(summary: Any) -> dict[str, Any]:
         "seconds": summary.seconds,
         "trials_per_min": 60.0 * summary.ran / summary.seconds,
         "sim_s_per_wall_s": sim / summary.seconds,
+        "sim_s": sim,
+        "cpu_s": cpu_s,
+        "cpu_s_per_sim_s": cpu_s / sim,
     }
+
+
+def _timed_dry_run(path: Path, dest: Path, cfg: BenchConfig, **how: Any) -> dict[str, Any]:
+    from atvs_study.dryrun import dry_run
+
+    cpu0 = cpu_seconds()
+    summary = dry_run(
+        path, participants=cfg.dry_participants, seed=cfg.seed, out=dest, progress=False, **how
+    )
+    return _throughput(summary, cpu_seconds() - cpu0)
 
 
 def bench_dry_run(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, Any]:
@@ -44,7 +65,6 @@ def bench_dry_run(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, 
 
     One measurement recipe read top to bottom — the set-up, the timed runs and the
     numbers — sharing its locals; each timed run's row is `_throughput`."""
-    from atvs_study.dryrun import dry_run
     from atvs_study.protocol import load_protocol
 
     out: dict[str, Any] = {
@@ -68,36 +88,18 @@ def bench_dry_run(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, 
         rows: dict[str, Any] = {}
         for jobs in cfg.dry_jobs:
             progress.step(f"{name}: dry run, {cfg.dry_participants} participants, {jobs} job(s)")
-            dest = tmp / "dry" / f"{name}-j{jobs}"
-            summary = dry_run(
-                path,
-                participants=cfg.dry_participants,
-                jobs=jobs,
-                seed=cfg.seed,
-                out=dest,
-                progress=False,
-            )
-            rows[str(jobs)] = _throughput(summary)
-            totals[jobs] += summary.seconds
+            rows[str(jobs)] = _timed_dry_run(path, tmp / "dry" / f"{name}-j{jobs}", cfg, jobs=jobs)
+            totals[jobs] += rows[str(jobs)]["seconds"]
         base = rows[str(cfg.dry_jobs[0])]["seconds"]
         for jobs in cfg.dry_jobs:
             rows[str(jobs)]["speedup"] = base / rows[str(jobs)]["seconds"]
         for workers in cfg.dry_cluster:
             progress.step(f"{name}: dry run on --cluster local:{workers}")
             dest = tmp / "dry" / f"{name}-local{workers}"
-            summary = dry_run(
-                path,
-                participants=cfg.dry_participants,
-                seed=cfg.seed,
-                out=dest,
-                progress=False,
-                cluster=ClusterSpec(workers=workers),
-            )
-            rows[f"local:{workers}"] = {
-                **_throughput(summary),
-                "speedup": base / summary.seconds,  # against --jobs 1, like the pool's rows
-            }
-            cluster_totals[workers] += summary.seconds
+            row = _timed_dry_run(path, dest, cfg, cluster=ClusterSpec(workers=workers))
+            row["speedup"] = base / row["seconds"]  # against --jobs 1, like the pool's rows
+            rows[f"local:{workers}"] = row
+            cluster_totals[workers] += row["seconds"]
         pilot = load_protocol(source)
         n = (
             PILOT_PARTICIPANTS
@@ -138,4 +140,95 @@ def bench_dry_run(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, 
         "basis": "every pilot trial runs to its time limit; wall time from the measured "
         f"simulated-seconds throughput with {jobs_max} jobs",
     }
+    if cfg.baseline is not None:
+        out["baseline"] = against_baseline(cfg, tmp, progress)
     return out
+
+
+# The child's dry run, timed like `_timed_dry_run` (the same sum as `cpu_seconds`, written
+# out: the child imports the tree under test only, which may predate `bench.trees`).
+_CHILD = """
+import json, os, sys
+import atvs_study
+from atvs_study.dryrun import dry_run
+a = json.loads(sys.argv[1])
+t = os.times()
+cpu0 = t.user + t.system + t.children_user + t.children_system
+s = dry_run(a["protocol"], participants=a["participants"], jobs=1, seed=a["seed"],
+            out=a["out"], progress=False)
+t = os.times()
+cpu = t.user + t.system + t.children_user + t.children_system - cpu0
+print(json.dumps({"cpu_s": cpu, "seconds": s.seconds, "trials": s.ran, "planned": s.trials,
+                  "out": str(s.out), "package": os.path.dirname(atvs_study.__file__)}))
+"""
+
+
+def _child_dry_run(
+    root: Path, source: Path, dest: Path, cfg: BenchConfig, *, time_limit: float, people: int
+) -> dict[str, Any]:
+    """A dry run of a shortened copy of protocol ``source`` on tree ``root``, one job, in a
+    child interpreter; its CPU and wall seconds, trials, and simulated seconds of trial."""
+    path = write_protocol(
+        source,
+        dest.with_suffix(".toml"),
+        time_limit=time_limit,
+        measured_trials=cfg.dry_measured_trials,
+    )
+    args = {"protocol": str(path), "participants": people, "seed": cfg.seed, "out": str(dest)}
+    run = run_in_tree(root, ["-c", _CHILD, json.dumps(args)])
+    run["sim_s"] = sum(_trial_durations(Path(run["out"])))
+    return run
+
+
+def against_baseline(cfg: BenchConfig, tmp: Path, progress: Progress) -> dict[str, Any]:
+    """Each system's pilot copy dry-run with one job on the baseline tree and on this one,
+    in child interpreters taking turns (`alternating`), ``cfg.repeat`` times each; the CPU
+    per simulated second summed over the repetitions, and this tree's over the old one's.
+
+    Each tree runs its own pilot protocol, shortened as the section's: the dry run a
+    researcher of that tree would have made. One job: CPU per simulated second does not
+    depend on the jobs, and one heavy process at a time keeps a shared host usable."""
+    assert cfg.baseline is not None
+    trees = {"base": Path(cfg.baseline).resolve(), "this": THIS_TREE}
+    protocols = {"base": trees["base"] / "protocols", "this": cfg.protocols_dir}
+    folder = tmp / "dry-baseline"
+    systems: dict[str, Any] = {}
+    for name in cfg.systems:
+        for tree, root in trees.items():
+            # untimed: a fresh checkout compiles its numba kernels into __pycache__ on the
+            # first run (seconds of CPU), which no later dry run of that tree pays again
+            progress.step(f"{name}: warm-up dry run on the {tree} tree")
+            source = protocols[tree] / PILOTS[name]
+            _child_dry_run(
+                root, source, folder / f"{name}-{tree}-warm", cfg, time_limit=0.1, people=1
+            )
+        runs: dict[str, list[dict[str, Any]]] = {tree: [] for tree in trees}
+        for i, tree in alternating(tuple(trees), cfg.repeat):
+            progress.step(f"{name}: dry run on the {tree} tree, repetition {i + 1}")
+            run = _child_dry_run(
+                trees[tree],
+                protocols[tree] / PILOTS[name],
+                folder / f"{name}-{tree}-{i}",
+                cfg,
+                time_limit=cfg.dry_time_limit,
+                people=cfg.dry_participants,
+            )
+            runs[tree].append(run)
+        per = {
+            tree: sum(r["cpu_s"] for r in rs) / sum(r["sim_s"] for r in rs)
+            for tree, rs in runs.items()
+        }
+        systems[name] = {
+            **{tree: {"runs": rs, "cpu_s_per_sim_s": per[tree]} for tree, rs in runs.items()},
+            "cpu_ratio": per["this"] / per["base"],
+            # speed = simulated seconds per CPU second, so its change is the ratio's inverse
+            "speed_change": per["base"] / per["this"] - 1.0,
+        }
+    return {
+        "tree": str(trees["base"]),
+        "this_tree": str(trees["this"]),
+        "jobs": 1,
+        "repeat": cfg.repeat,
+        "order": [tree for _, tree in alternating(tuple(trees), cfg.repeat)],
+        "systems": systems,
+    }

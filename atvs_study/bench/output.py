@@ -25,12 +25,16 @@ def _f(x: Any, spec: str = ".1f") -> str:
 def format_table(r: Mapping[str, Any]) -> str:
     """The human-readable summary of a `run_bench` result, one block per section."""
     out = _host_lines(r["machine"])
-    out += _loop_lines(r["loop"])
-    out += _recording_lines(r["recording"])
+    if "loop" in r:  # each section only where it ran (``atvs bench --only``)
+        out += _loop_lines(r["loop"])
+    if "recording" in r:
+        out += _recording_lines(r["recording"])
     if "automation" in r:
         out += _automation_lines(r["automation"])
-    out += _dry_run_lines(r["dry_run"])
-    out += _interactive_lines(r["interactive"])
+    if "dry_run" in r:
+        out += _dry_run_lines(r["dry_run"])
+    if "interactive" in r:
+        out += _interactive_lines(r["interactive"])
     if r.get("interactive_lsl"):
         out += _lsl_lines(r["interactive"], r["interactive_lsl"])
     out += _actuation_lines(r.get("actuation", {}))
@@ -133,14 +137,14 @@ def _dry_run_lines(d: Mapping[str, Any]) -> list[str]:
         f"Dry run ({d['participants']} simulated participants × pilot conditions × "
         f"{d['measured_trials']} trial, time limit {d['time_limit']:g} s)",
         f"{'system':<16} {'jobs':>7} {'trials':>6} {'wall s':>7} {'trials/min':>10} "
-        f"{'sim s/s':>8} {'speed-up':>8}",
+        f"{'sim s/s':>8} {'speed-up':>8} {'CPU ms/sim s':>12}",
     ]
     for name, x in d["systems"].items():
         for jobs, y in x["jobs"].items():
             out.append(
                 f"{name:<16} {jobs:>7} {y['trials']:>6} {_f(y['seconds']):>7} "
                 f"{_f(y['trials_per_min']):>10} {_f(y['sim_s_per_wall_s'], '.2f'):>8} "
-                f"{_f(y['speedup'], '.2f'):>8}"
+                f"{_f(y['speedup'], '.2f'):>8} {_f(1e3 * y['cpu_s_per_sim_s']):>12}"
             )
     p = d["pilot"]
     out.append(
@@ -154,6 +158,18 @@ def _dry_run_lines(d: Mapping[str, Any]) -> list[str]:
         out.append(
             f"Dask --cluster local:N against --jobs N: {over}; speed-up with "
             f"{c['workers']} workers {c['speedup']:.2f}×"
+        )
+    if d.get("baseline"):
+        b = d["baseline"]
+        per = "; ".join(
+            f"{name} {1e3 * x['this']['cpu_s_per_sim_s']:.1f} / "
+            f"{1e3 * x['base']['cpu_s_per_sim_s']:.1f} = {x['cpu_ratio']:.2f}× "
+            f"(speed {100 * x['speed_change']:+.1f} %)"
+            for name, x in b["systems"].items()
+        )
+        out.append(
+            f"against {b['tree']} ({b['jobs']} job, {b['repeat']} alternating run(s) per tree), "
+            f"CPU ms per simulated s this / old: {per}; issue 15: speed falls ≤ 20 %"
         )
     return out
 

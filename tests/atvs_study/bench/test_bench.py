@@ -201,6 +201,9 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
             row = dry["jobs"][jobs]
             assert row["trials"] == row["planned"] == 6
             assert _finite_positive(row["trials_per_min"]) and _finite_positive(row["speedup"])
+            # CPU of the run (pool workers and Dask workers included) per simulated second
+            assert _finite_positive(row["cpu_s"]) and _finite_positive(row["sim_s"])
+            assert row["cpu_s_per_sim_s"] == pytest.approx(row["cpu_s"] / row["sim_s"])
         assert dry["pilot_trials"] == 12 * 6 * 5
         act = r["actuation"][name]  # the same trials on both drives, side by side
         for actuators in ("direct", "hydraulic"):
@@ -390,3 +393,51 @@ def test_the_swing_is_damped_while_the_log_is_lowered(monkeypatch, actuators):
     assert old["completed"] and new["completed"]
     assert new["swing_last_s_deg"] < 0.75 * old["swing_last_s_deg"]
     assert new["cycle_s"] <= old["cycle_s"] + 0.1  # and it costs no more than a few periods
+
+
+def test_the_dry_run_section_runs_a_baseline_tree_beside_this_one_in_turns(tmp_path):
+    """``--baseline``: a throwaway copy of this tree as the old one; both trees ran their
+    own pilot copies, alternating, and the ratio is read from their CPU per simulated s."""
+    import shutil
+
+    from atvs_study.bench.config import Progress
+    from atvs_study.bench.dryrun_throughput import bench_dry_run
+    from atvs_study.bench.output import _dry_run_lines
+    from atvs_study.bench.trees import THIS_TREE
+
+    old = tmp_path / "old-tree"
+    for part in ("atvs_study", "sims", "analysis", "protocols"):  # what a dry run imports
+        shutil.copytree(THIS_TREE / part, old / part)
+    cfg = BenchConfig(
+        systems=("loader2d-v1",),
+        repeat=2,
+        dry_participants=1,
+        dry_time_limit=0.2,
+        dry_jobs=(1,),
+        dry_cluster=(),
+        baseline=old,
+    )
+    d = bench_dry_run(cfg, tmp_path / "work", Progress(1, enabled=False))
+    row = d["systems"]["loader2d-v1"]["jobs"]["1"]
+    assert _finite_positive(row["cpu_s_per_sim_s"])
+    b = d["baseline"]
+    assert (b["tree"], b["this_tree"], b["jobs"]) == (str(old.resolve()), str(THIS_TREE), 1)
+    assert b["order"] == ["base", "this", "this", "base"]
+    x = b["systems"]["loader2d-v1"]
+    for tree, root in (("base", old.resolve()), ("this", THIS_TREE)):
+        runs = x[tree]["runs"]
+        assert len(runs) == 2
+        for run in runs:  # each tree's own package ran, all its trials
+            assert run["package"] == str(root / "atvs_study")
+            assert run["trials"] == run["planned"] == 6
+            assert _finite_positive(run["cpu_s"]) and _finite_positive(run["sim_s"])
+        per = sum(r["cpu_s"] for r in runs) / sum(r["sim_s"] for r in runs)
+        assert x[tree]["cpu_s_per_sim_s"] == pytest.approx(per)
+    assert x["cpu_ratio"] == pytest.approx(
+        x["this"]["cpu_s_per_sim_s"] / x["base"]["cpu_s_per_sim_s"]
+    )
+    assert x["speed_change"] == pytest.approx(1.0 / x["cpu_ratio"] - 1.0)
+    (goal,) = [g for g in budget({"dry_run": d}) if "baseline" in g.goal]
+    assert goal.measured == pytest.approx(-100.0 * x["speed_change"])
+    assert goal.met is (goal.measured <= 20.0)
+    assert f"{x['cpu_ratio']:.2f}×" in _dry_run_lines(d)[-1]
