@@ -14,8 +14,10 @@ Sections (each a key of the JSON; the table prints them in this order)::
                    the end, and the rerun export (`replay.build_recording`) of the trial
     dry_run        `dryrun.dry_run` on a small copy of each pilot protocol with 1 and 2
                    jobs and on a Dask cluster of 1 and 2 local workers: trials/min,
-                   simulated s per wall s, speed-up, Dask's overhead at equal workers;
-                   an estimate of the whole pilot study from the pool's throughput
+                   simulated s per wall s, CPU s per simulated s, speed-up, Dask's
+                   overhead at equal workers; an estimate of the whole pilot study from
+                   the pool's throughput; with ``--baseline OLD_TREE`` each pilot copy
+                   also on the old tree, in turns, and CPU per simulated s new / old
     interactive    the participant path (`runner.run_session`, `PygameDisplay` under
                    SDL_VIDEODRIVER=dummy, `RealTimeClock`): frame-time percentiles,
                    real-time drift, late steps, input-to-actuator latency (a step on a
@@ -38,8 +40,9 @@ One module per section, plus the shared ones, each named for what it measures or
 (percentiles, drift, reaction step), `engine` (raw engine vs closed loop), `closed_loop`
 (a pilot trial, the loop section), `recording_cost`, `pilot_copies` (reduced protocol
 copies), `dryrun_throughput`, `interactive`, `lsl_consumer` (a stand-in recorder),
-`host` (the ``machine`` key), `budget`, `automation` (the cycle against its bound),
-`output` (text and JSON), `run` (`run_bench` and the ``atvs bench`` command).
+`host` (the ``machine`` key), `trees` (another checkout in a child interpreter),
+`budget`, `automation` (the cycle against its bound), `output` (text and JSON), `run`
+(`run_bench` and the ``atvs bench`` command).
 """
 
 from atvs_study.bench.config import BenchConfig
