@@ -79,8 +79,21 @@ def start(tmp_path: Path, proto: Path, resume: bool) -> subprocess.Popen:
     if resume:
         args.append("--resume")
     return subprocess.Popen(
-        args, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        args,
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_terminal_sigint,
     )
+
+
+def _terminal_sigint() -> None:
+    # Ctrl-C reaches the session as it does from a terminal. A test run started in the
+    # background of a script (``cmd &``) has SIGINT ignored, which its children inherit,
+    # and Python then leaves it ignored: the SIGINT test would see the session run on.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def kill_when(proc: subprocess.Popen, sdir: Path, progress: Path, point: tuple[int, int, float]):
