@@ -19,6 +19,12 @@ entry, never decided by the mode's name elsewhere:
 ``stall_arrives``  a leg whose tip stops near its end counts as arrived — blocked by the
                    load touching down; not in `guidance`, where a still tip only means
                    the operator paused
+``turns_load``     the automation turns the held log with the rotator along a leg, so the
+                   leg may be planned for the log at that yaw (`TaskConfig.yaw_commanded`);
+                   not in `guidance`, whose operator works the rotator: a way point route
+                   planned for a log turned as nobody turns it ran low between the
+                   stakes, the operator carried the log above it at its own height, and
+                   cue and hand held each other up (one dry-run trial 28.6 → 132.7 s)
 """
 
 from __future__ import annotations
@@ -48,6 +54,7 @@ class Entry:
     automate_grip: bool = False
     auto_start: bool = False
     stall_arrives: bool = True
+    turns_load: bool = True
 
 
 _MODES: dict[str, Entry] = {
@@ -80,6 +87,7 @@ _MODES: dict[str, Entry] = {
         operator_role=OperatorRole.DRIVE,
         auto_start=True,
         stall_arrives=False,
+        turns_load=False,
     ),
     "autonomous": Entry(
         spec=autonomous.SPEC,

@@ -237,6 +237,7 @@ def make_arbiter(
         chain=bool(resolved.get("chain", defaults.chain)),
         automate_grip=e.automate_grip,
         stall_arrives=e.stall_arrives,
+        yaw_commanded=e.turns_load,
         tip_speed=float(resolved.get("speed", defaults.tip_speed)),
         tip_accel=float(resolved.get("accel", defaults.tip_accel)),
     )

@@ -391,8 +391,9 @@ class SimulatedOperator(Operator):
                 # automation has brought the load to its leg's end and waits for the
                 # claws (then no leg runs and the mode passes the sticks through as in
                 # manual), so the ease-up that goes with pinned claws
-                # (`PickAndPlace._release`) is commanded in full, as a driver does. Co-driven, it was (1 − reliance) of the gap to an
-                # automation that does not drive, less where the input law counts the
+                # (`PickAndPlace._release`) is commanded in full, as a driver does.
+                # Co-driven, it was (1 − reliance) of the gap to an automation that does
+                # not drive, less where the input law counts the
                 # tip's motion as the automation's: the claws stayed pinned on the bunk
                 # until the release timed out and the log came up with the grapple
                 # (issue 15). The grab keeps the co-driving: there its push against the

@@ -105,6 +105,11 @@ class TaskConfig:
     # `Plan.yaw`) — and the rotator follows that yaw; False: the disc of half its
     # length, the rotator turning to the place's yaw at once (cycle_version 1 to 5)
     oriented: bool = True
+    # the automation turns the held log (the rotator) along its leg, so the log may be
+    # planned at that yaw; False where the operator works the rotator (guidance, whose
+    # way points only cue): there the log's yaw along the leg is nobody's plan, and the
+    # held log is planned as the disc of half its length (its place stays `place_spot`)
+    yaw_commanded: bool = True
     yaw_tol: float = 0.05  # rad the executed yaw may stray from the planned one (planned for)
     # rad the grapple may swing while an oriented log is lowered (`placement.swing_margin`)
     swing_tol: float = SWING_TOL
@@ -459,7 +464,7 @@ class WorkCycle:
             half = 0.5 * self._length(held)
             target = self._place_point(obs, held) + up
             below = hang + r + cfg.grapple_below
-            if self._oriented():
+            if self._oriented() and cfg.yaw_commanded:
                 body = Carried(
                     below=below,
                     radius=cfg.grapple_radius,
