@@ -108,3 +108,15 @@ def test_forwarder_pilot_guidance_does_not_push_away_from_the_bunk():
     np.testing.assert_array_equal(pilot.mode._limits(view), 0.0)
     default = arbiter_for(system, "guidance", control="tip")
     assert np.abs(default.mode._limits(view)).max() > 0.1  # what the pilot avoids
+
+
+def test_guidance_plans_the_held_log_without_a_yaw_nobody_turns_it_to():
+    # Guidance's operator works the rotator, so its way points may not assume the log
+    # turned along the leg (`Entry.turns_load`): a demo trial whose route ran low between
+    # the stakes for a log at its planned yaw took 132.7 s instead of 28.6 s.
+    system = make_system("forwarder830-v1")
+    view = dataclasses.replace(system.read(), held=(0,))
+    for mode, turned in (("guidance", False), ("trajectory", True)):
+        leg = arbiter_for(system, mode).task._make_leg("to_place", view)
+        assert leg is not None
+        assert (leg.plan.yaw is not None) is turned, mode
