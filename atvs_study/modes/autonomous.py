@@ -40,9 +40,11 @@ the engine, two bends the timing slowed for; held at height, that leg takes 12.1
 instead of 15.2 s and the pilot's cycle 27.9 s instead of 31.9 s (the loader's moves,
 lifts out of one store and into the other, have no valley and run as before). Version
 6 plans the held log as what it is instead of the disc of half its
-length: its axis at the yaw the rotator turns it to along the path (`Carried.
-half_length`, `Plan.yaw`), turned in proportion to the horizontal distance covered, and
-the rotator follows that yaw (the planned rate fed forward, less the slew's: without
+length (where the automation turns it: not in guidance, whose operator works the
+rotator, `registry.Entry.turns_load`): its axis at the yaw the rotator turns it to
+along the path (`Carried.half_length`, `Plan.yaw`), turned in proportion to the
+horizontal distance covered, and the rotator follows that yaw (the planned rate fed
+forward, less the slew's: without
 it the log trailed the plan by 17°). It is set down with its ends the clearance, its
 radius and a swing of ``swing_tol`` from the front gate, where the simulated operator
 sets it down too (`atvs_study.tasks.placement.place_spot`): with the place's end margin
