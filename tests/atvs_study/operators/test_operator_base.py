@@ -61,14 +61,20 @@ def test_collaborators_default_to_a_headless_dry_run():
 
 
 def test_no_module_of_the_package_reads_the_environment_to_inject_collaborators():
-    # the one environment variable the package touches picks MuJoCo's GL backend (cli)
-    # and the bench and the video renderer set SDL's for their own offscreen window;
-    # nothing is injected through one
+    # the one environment variable the package touches picks MuJoCo's GL backend (cli),
+    # the bench and the video renderer set SDL's for their own offscreen window, and the
+    # bench puts the checkout it measures first on a child interpreter's PYTHONPATH
+    # (bench/trees.py); nothing is injected through one
     readers = []
     for path in PACKAGE.rglob("*.py"):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and node.attr in ("environ", "getenv"):
                 readers.append(path.relative_to(PACKAGE).as_posix())
-    assert sorted(set(readers)) == ["bench/interactive.py", "cli.py", "video.py"]
+    assert sorted(set(readers)) == [
+        "bench/interactive.py",
+        "bench/trees.py",
+        "cli.py",
+        "video.py",
+    ]
     assert not any("ATVS_RUN_HOOKS" in p.read_text() for p in PACKAGE.rglob("*.py"))
