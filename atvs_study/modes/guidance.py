@@ -25,7 +25,17 @@ cue, or a simulated hand):
                        a spring that centres the operator on the path and says nothing
                        about progress along it (zero force on the path).
 * repulsion near joint limits: a joint within ``limit_margin`` (fraction of its range)
-  of a limit is pushed away from it, growing linearly to full at the limit;
+  of a limit is pushed away from it, growing linearly to full at the limit. From
+  ``guide_version`` 2 the band ends where the task needs the joint: when the end of the
+  automation's leg (the pick or place point) lies inside a band, the cue starts only
+  past that end's value, and so until the next leg starts (while the task waits there
+  for the claws). Up to version 1 the band ignored the task: the loader's logs lie on
+  skids low in its store, so the hook at a grab stands 0.15–0.23 m above the hoist's
+  lower stop, inside its 0.38 m band (8 % of 4.8 m), and the cue pushed the hoist stick
+  up by 0.20–0.24 of the range at every grab, against the way point it had just guided
+  to; a driver who yields to it stopped short of the log and rose while the claws
+  closed, which then met nothing (issue 15: 13 of 39 closes in the stop-30 demo's
+  guidance trials, none in the other modes);
 * repulsion near obstacles: within ``obstacle_margin`` of a scene obstacle the tip and
   the grapple are pushed away along the outward normal, growing linearly to full at
   contact.
@@ -112,6 +122,16 @@ SPEC = ModeSpec(
             maximum=1.0,
             doc="strength of the limit and obstacle cues at the limit/contact",
         ),
+        ParamSpec(
+            name="guide_version",
+            default=2,
+            minimum=1,
+            maximum=2,
+            recorded=1,
+            doc="2: a joint-limit band ends at the value the automation's leg end (pick "
+            "or place point) needs, when that lies inside it; 1: the bands ignore the task "
+            "(the loader's hoist was pushed up at every grab; before issue 15)",
+        ),
     ),
 )
 
@@ -165,6 +185,11 @@ class Guidance:
         self.limit_margin = float(params["limit_margin"])
         self.obstacle_margin = float(params["obstacle_margin"])
         self.repulsion = float(params["repulsion"])
+        # guide_version 2: the joint values the last leg's end needs (module docstring),
+        # kept from one leg's start to the next
+        self.task_aware = int(params["guide_version"]) >= 2
+        self._needed: np.ndarray | None = None
+        self._needed_path: np.ndarray | None = None
         self.waypoint: np.ndarray | None = None
         # per-step constants: the joint-limit bands and the obstacles' corners
         self._bands = [
@@ -185,6 +210,9 @@ class Guidance:
         force = np.zeros((2, 2))
         suggested = np.zeros(m.n)
         self.waypoint = None
+        if self.task_aware and auto.leg is not None and auto.leg.path is not self._needed_path:
+            self._needed_path = auto.leg.path
+            self._needed = self._joints_at(obs, auto.leg.path[-1])
         if auto.running and auto.leg is not None:
             leg = auto.leg
             if self.law == "spring_to_path":
@@ -212,12 +240,27 @@ class Guidance:
             carrot=self.waypoint,
         )
 
+    def _joints_at(self, obs: Observation, point: np.ndarray) -> np.ndarray:
+        """The joint values with the tip at ``point``, one linear step from where it is
+        (exact for a gantry, whose tip joints are the tip's coordinates; near enough for
+        a boom to tell whether the point lies in a joint's limit band)."""
+        return obs.q + self.machine.ik(obs, np.asarray(point, dtype=float) - obs.tip)
+
     def _limits(self, obs: Observation) -> np.ndarray:
         push: np.ndarray | None = None
         q = obs.q
+        needed = self._needed
         for i, low_band, high_band, band, speed_limit in self._bands:
-            up = (q[i] - high_band) / band
-            down = (low_band - q[i]) / band
+            lo_edge, lo_width, hi_edge, hi_width = low_band, band, high_band, band
+            if needed is not None:
+                # the task's own point inside a band: the cue starts past it
+                lower, upper = low_band - band, high_band + band
+                if lower < needed[i] < low_band:
+                    lo_edge, lo_width = needed[i], needed[i] - lower
+                if high_band < needed[i] < upper:
+                    hi_edge, hi_width = needed[i], upper - needed[i]
+            up = (q[i] - hi_edge) / hi_width
+            down = (lo_edge - q[i]) / lo_width
             if up > 0:
                 value = -min(up, 1.0) * self.repulsion * speed_limit
             elif down > 0:

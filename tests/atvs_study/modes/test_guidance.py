@@ -120,3 +120,59 @@ def test_guidance_plans_the_held_log_without_a_yaw_nobody_turns_it_to():
         leg = arbiter_for(system, mode).task._make_leg("to_place", view)
         assert leg is not None
         assert (leg.plan.yaw is not None) is turned, mode
+
+
+def _at_tip(obs, tip: np.ndarray):
+    """The loader's view with its hook at ``tip`` (its tip joints are the tip's x, z)."""
+    q = obs.q.copy()
+    q[0], q[1] = tip[0], tip[2]
+    return dataclasses.replace(obs, q=q, tip=tip.copy(), grapple_pos=tip - [0.0, 0.0, 0.44])
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_the_loader_hoist_is_not_pushed_up_at_the_pick_point_it_guides_to(version):
+    # The loader's logs lie low in the store: the hook at the pick point stands inside
+    # the hoist's lower limit band (8 % of its 4.8 m range). Version 1's cue pushed the
+    # hoist stick up there, against its own way point, at every grab (issue 15: the
+    # demo's missed grabs). The reference is the task's own plan (its leg's end) and the
+    # spec's stop: no cue at the planned point, the full cue still at the stop.
+    from pathlib import Path
+
+    from atvs_study.protocol import check_against_system, load_protocol
+
+    root = Path(__file__).resolve().parents[3]
+    protocol = load_protocol(root / "protocols" / "pilot-loader.toml")
+    (condition,) = [c for c in protocol.conditions if c.mode == "guidance"]
+    system = make_system("loader2d-v1")
+    system.reset(scenario=check_against_system(protocol, system)["one-log"], seed=0)
+    arb = arbiter_for(system, "guidance", **{**condition.param_dict(), "guide_version": version})
+    obs = system.read()
+    arb.command(OperatorInput.neutral(), obs, 0.0)  # starts the cycle: down to the log
+    leg = arb.task.leg
+    assert leg is not None
+    pick = np.asarray(leg.path[-1], dtype=float)
+    hoist = system.spec.joints[1]
+    band = 0.08 * (hoist.upper - hoist.lower)
+    assert hoist.lower < pick[2] < hoist.lower + band  # the case: the point is in the band
+    at_pick = arb.mode._limits(_at_tip(obs, pick))
+    at_stop = arb.mode._limits(_at_tip(obs, np.array([pick[0], 0.0, hoist.lower])))
+    halfway = arb.mode._limits(
+        _at_tip(obs, np.array([pick[0], 0.0, 0.5 * (pick[2] + hoist.lower)]))
+    )
+    full = arb.mode.repulsion * hoist.speed_limit
+    np.testing.assert_allclose(at_stop, arb.mode._sticks(obs, qd=np.array([0.0, full, 0, 0])))
+    assert 0 < halfway[1, 1] < at_stop[1, 1]  # still a cue between the point and the stop
+    if version == 1:
+        assert at_pick[1, 1] > 0.1  # the old cue: pushed up at the pick point
+    else:
+        np.testing.assert_allclose(at_pick, 0.0, atol=1e-9)
+        # and so while the task waits at the point for the claws (no leg runs)
+        from atvs_study.modes.base import Automation
+
+        wait = Automation(
+            task=arb.task, running=True, leg=None, extra=np.zeros(arb.machine.n), t=0.1,
+            dt=0.01,
+        )  # fmt: skip
+        view = _at_tip(obs, pick + np.array([0.0, 0.0, 0.05]))
+        blend = arb.mode.arbitrate(arb.layout.refs(OperatorInput.neutral(), view), view, wait)
+        np.testing.assert_allclose(blend.guidance, 0.0, atol=1e-9)
