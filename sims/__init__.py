@@ -44,7 +44,15 @@ _REGISTRY: dict[str, _Entry] = {
     # The thesis's loader (§7.1) is a 2D test bench driven by linear and hinge motors
     # (eqs. 5.5/5.6), not a model of a named hydraulic machine: its protocols default to
     # those motors, and its hydraulic values (sims/README.md) have no published source.
-    "loader2d-v1": _Entry("sims.loader2d:Loader2D", "direct", "sims.loader2d.dimensions:make_spec"),
+    # Its claws opened back past the angle at which they reach under a log let a log on
+    # their tips drop since "drop" (`sims.loader2d.system.OPEN_CLAWS`); records without
+    # the option ran "hold".
+    "loader2d-v1": _Entry(
+        "sims.loader2d:Loader2D",
+        "direct",
+        "sims.loader2d.dimensions:make_spec",
+        current={"open_claws": ("drop", ("hold", "drop"))},
+    ),
     # The Valmet 830's crane is valve-controlled hydraulics; a study of how it feels
     # gets the dead time, spool lag and flow-limited speeds unless it asks otherwise.
     # Its held-log sensor counts the claw contacts of every substep since "period"

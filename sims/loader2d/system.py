@@ -34,6 +34,15 @@ from sims.motors import HydraulicDrive, MotorDrive
 
 _TIP_NORMAL_MIN = 0.7  # n·head_up above which a tip meets a log from below
 _TIP_ENGAGE_ANGLE = math.radians(10.0)  # claws closed past this reach under a log
+# What claws opened back past _TIP_ENGAGE_ANGLE do with a log resting on their tips
+# (`Loader2D`'s ``open_claws``). "hold": nothing, the contact lasts until the two
+# separate, so a log lifted off its support stayed on the tips of claws opened to the
+# stop and rose with the grapple (a grapple opened in the air carried its log 2 m up:
+# the dry run's "release jam", issue 15). "drop": the claws have spread wider than the
+# log, which passes between them as from a real grapple; the contact is ignored until
+# they separate. Records without the option ran "hold".
+OPEN_CLAWS = ("hold", "drop")
+RECORDED_OPEN_CLAWS = "hold"
 
 
 def _y_quat(angle: float) -> np.ndarray:
@@ -48,7 +57,8 @@ class Loader2D:
     the prismatic joints, a hinge motor on the rotator, eqs. 5.5/5.6);
     ``actuators="hydraulic"`` swaps them for the valve-controlled `HydraulicDrive` (each
     joint's ``JointSpec.hydraulic``, ``joints`` overriding single values, see
-    `sims.actuation.with_overrides`)."""
+    `sims.actuation.with_overrides`). ``open_claws`` (`OPEN_CLAWS`): whether claws
+    opened back past the engaging angle let a log on their tips go ("drop")."""
 
     def __init__(
         self,
@@ -56,7 +66,12 @@ class Loader2D:
         actuators: str = RECORDED_DEFAULT,
         joints: JointOverrides | None = None,
         iterations: int = 10,
+        open_claws: str = RECORDED_OPEN_CLAWS,
     ) -> None:
+        if open_claws not in OPEN_CLAWS:
+            raise ValueError(f"open_claws must be one of {OPEN_CLAWS}, got {open_claws!r}")
+        self.open_claws = open_claws
+        self._drop_open = open_claws == "drop"
         self.hydraulic = check_actuators(actuators) == "hydraulic"
         self.spec = with_overrides(make_spec(hydraulic=self.hydraulic), joints)
         self.iterations = iterations
@@ -81,6 +96,7 @@ class Loader2D:
         self._contacts: list[Contact] = []
         self._pending: list[tuple[pymunk.Shape, pymunk.Shape]] = []
         self._tip_holds: set[tuple[int, int]] = set()  # (tip 0/1, log index) from below
+        self._tip_passing: set[tuple[int, int]] = set()  # let go by open claws ("drop")
         self._build(sc, rng)
         self._install_handlers()
         dt = 1.0 / self.spec.physics_rate
@@ -388,7 +404,16 @@ class Loader2D:
 
     def _install_handlers(self) -> None:
         space = self.space
-        space.on_collision(TIP, LOG, begin=self._tip_begin, separate=self._tip_separate)
+        if self._drop_open:
+            space.on_collision(
+                TIP,
+                LOG,
+                begin=self._tip_begin,
+                pre_solve=self._tip_pre_solve,
+                separate=self._tip_separate,
+            )
+        else:
+            space.on_collision(TIP, LOG, begin=self._tip_begin, separate=self._tip_separate)
         for a in (LOG, HEAD, FINGER, TIP):
             for b in (POLE, GROUND):
                 space.on_collision(a, b, begin=self._contact_begin)
@@ -411,11 +436,32 @@ class Loader2D:
         else:
             self._tip_holds.add((index, self._log_index[log.body]))
 
+    def _claw_angle(self, tip: pymunk.Shape) -> float:
+        """The claw's hinge angle, tip inward positive (the right claw closes clockwise)."""
+        claw = tip.body
+        if self._tip_index[tip] == 0:
+            return self._head.angle - claw.angle
+        return claw.angle - self._head.angle
+
+    def _tip_pre_solve(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        # open_claws "drop": a tip under a log whose claw has opened back past the
+        # engaging angle has spread wider than the log, which passes between the claws
+        # (out of the plane); the contact is ignored until they separate (`OPEN_CLAWS`)
+        tip, log = arb.shapes
+        key = (self._tip_index[tip], self._log_index[log.body])
+        if key in self._tip_passing:
+            arb.process_collision = False  # closing again before they part: still beside it
+        elif self._claw_angle(tip) < _TIP_ENGAGE_ANGLE:
+            arb.process_collision = False
+            self._tip_holds.discard(key)
+            self._tip_passing.add(key)
+
     def _tip_separate(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         tip, log = arb.shapes
         # also called while the space is torn down, when shapes have lost their bodies
         key = (self._tip_index.get(tip), self._log_index.get(log.body))
         self._tip_holds.discard(key)
+        self._tip_passing.discard(key)  # type: ignore[arg-type]
 
     def _contact_begin(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         # The impulse is known only after the solver: note the pair, resolve after the step.

@@ -231,3 +231,38 @@ def test_velocity_tracking_step_response(name):
     assert got["rise"] == pytest.approx(want["rise"], abs=0.02)
     assert got["overshoot"] <= want["overshoot"] + 0.02
     assert got["sse"] <= max(2 * want["sse"], 0.005)
+
+
+@pytest.mark.parametrize("open_claws", ["hold", "drop"])
+def test_claws_opened_in_the_air_let_the_log_go(open_claws):
+    # A real grapple opened with its log in the air drops it: the claws spread wider
+    # than the log. In 2D the claws open along the log and their tips stayed under it
+    # ("hold", what records without the option ran): the log rose with the open grapple
+    # (a dry run's "release jam", issue 15). The reference is the store's skids: the
+    # log opened on 1.5 m up must come to rest on them.
+    system = Loader2D(open_claws=open_claws)
+    obs = system.reset(LoaderScenario(n_logs=1), seed=0)
+    r = system.scene().log_radius[0]
+    x, z = obs.log_pos[0, 0], obs.log_pos[0, 2]
+    open_, close, hold = 0.15, -0.15, -0.05
+    phases = [
+        ([x, 3.0, 0.0, None], open_, 6.0),  # over the log
+        ([x, z + r + 0.29, 0.0, None], open_, 8.0),  # lower onto it
+        ([None, None, None, None], close, 2.0),  # grasp
+        ([None, 2.5, None, None], hold, 8.0),  # lift: the log in the air
+        ([None, None, None, None], open_, 3.0),  # open the claws there
+        ([None, 3.5, None, None], open_, 8.0),  # rise
+    ]
+    script = Script(system, phases)  # type: ignore[arg-type]
+    loop = Loop(system, NullOperator(), script)
+    while not script.done:
+        loop.step()
+    lifted = max(o.log_pos[0, 2] for o in script.trace if 0 in o.held)
+    assert lifted > z + 1.0  # it was carried up in the closed claws
+    final = script.trace[-1]
+    assert final.claw_opening > 0.9 and final.held == ()
+    resting = SKID_TOP + r
+    if open_claws == "drop":
+        assert abs(final.log_pos[0, 2] - resting) < 0.05  # back on the skids
+    else:
+        assert final.log_pos[0, 2] > final.grapple_pos[2] - 0.2  # still on the open tips

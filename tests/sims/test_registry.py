@@ -51,7 +51,14 @@ def test_current_options_are_the_factorys_and_a_record_without_them_gets_its_def
         "hydraulic_tuning": "simc",
         "coupled_claw_damping": "zeroed",
     }
-    assert sims.current_options("loader2d-v1") == {}
+    # the loader's open claws let a log on their tips drop since "drop" (issue 15)
+    from sims.loader2d import Loader2D
+    from sims.loader2d.system import OPEN_CLAWS, RECORDED_OPEN_CLAWS
+
+    assert sims.current_options("loader2d-v1") == {"open_claws": "drop"}
+    today, accepted = sims._REGISTRY["loader2d-v1"].current["open_claws"]
+    assert accepted == OPEN_CLAWS and today in accepted and today != RECORDED_OPEN_CLAWS
+    assert Loader2D.__init__.__kwdefaults__["open_claws"] == RECORDED_OPEN_CLAWS
     today, accepted = sims._REGISTRY["forwarder830-v1"].current["held_sensor"]
     assert accepted == HELD_SENSORS and today in HELD_SENSORS
     assert today != RECORDED_HELD_SENSOR
