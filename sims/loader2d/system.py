@@ -125,6 +125,8 @@ class Loader2D:
         self._u = [float(x) for x in u]
         if len(self._u) != 4:
             raise ValueError(f"u must have 4 entries, got {len(self._u)}")
+        if self._drop_open:
+            self._watch_open_claws()
         if self.hydraulic:
             self._u_array = np.array(self._u)
             return
@@ -404,16 +406,8 @@ class Loader2D:
 
     def _install_handlers(self) -> None:
         space = self.space
-        if self._drop_open:
-            space.on_collision(
-                TIP,
-                LOG,
-                begin=self._tip_begin,
-                pre_solve=self._tip_pre_solve,
-                separate=self._tip_separate,
-            )
-        else:
-            space.on_collision(TIP, LOG, begin=self._tip_begin, separate=self._tip_separate)
+        self._watching_open = False
+        space.on_collision(TIP, LOG, begin=self._tip_begin, separate=self._tip_separate)
         for a in (LOG, HEAD, FINGER, TIP):
             for b in (POLE, GROUND):
                 space.on_collision(a, b, begin=self._contact_begin)
@@ -443,12 +437,32 @@ class Loader2D:
             return self._head.angle - claw.angle
         return claw.angle - self._head.angle
 
+    def _watch_open_claws(self) -> None:
+        """open_claws "drop": look at the tip contacts on every substep only while claws
+        that hold a log are driven open, or a contact is being let go (`_tip_pre_solve`):
+        a Python call per touching tip and substep (the open tips pass through logs as
+        the grapple comes down) cost 40 % of the physics of a scripted transfer. Claws
+        not driven open do not open past the engaging angle."""
+        watch = (self._u[3] > 0.0 and bool(self._tip_holds)) or bool(self._tip_passing)
+        if watch == self._watching_open:
+            return
+        self._watching_open = watch
+        self.space.on_collision(
+            TIP,
+            LOG,
+            begin=self._tip_begin,
+            pre_solve=self._tip_pre_solve if watch else None,
+            separate=self._tip_separate,
+        )
+
     def _tip_pre_solve(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         # open_claws "drop": a tip under a log whose claw has opened back past the
         # engaging angle has spread wider than the log, which passes between the claws
         # (out of the plane); the contact is ignored until they separate (`OPEN_CLAWS`)
         tip, log = arb.shapes
         key = (self._tip_index[tip], self._log_index[log.body])
+        if key not in self._tip_holds and key not in self._tip_passing:
+            return  # rejected as it began (passing beside the log): that lasts
         if key in self._tip_passing:
             arb.process_collision = False  # closing again before they part: still beside it
         elif self._claw_angle(tip) < _TIP_ENGAGE_ANGLE:
