@@ -17,9 +17,10 @@ flush (≤ 1 s). A batch torn by the kill is dropped when the stream is read
 back; the batches before it are whole. ``events.jsonl`` is flushed line by line, and
 JSON files are replaced atomically (temporary file, fsync, ``os.replace``).
 
-`record` copies a step into one row of float buffer (a few concatenations into it) and
-allocates nothing but the row's ``state`` string reference; the column arrays are built
-once per flush, all float32 columns in one pass.
+`record` copies a step into one row of a float buffer (one concatenation of its arrays,
+then its scalars) and its buttons into a row of a boolean one; it keeps nothing else but
+the row's ``state`` string reference. The columns are built once per flush, those of
+each type in one pass, each an Arrow slice of one block.
 """
 
 from __future__ import annotations
@@ -277,8 +278,27 @@ def recorded_resolution(metadata: Mapping[Any, Any] | None) -> dict[str, float]:
 _NAN3 = np.full(3, np.nan)
 
 
+def row_layout(joints: Sequence[str], n_logs: int) -> tuple[str, ...]:
+    """The columns of the recorder's row buffer, in the order `Recorder.record` fills them:
+    first everything one concatenation of the step's arrays copies (arrays as they come,
+    each log's position before all the logs' orientations), then the scalars assigned one
+    by one. Every samples column but the buttons and ``state`` has a place; the flush puts
+    them back in the schema's order and types (`sample_columns`)."""
+    names = [f"{p}{j}" for p in ("q_", "qd_", "ref_op_", "ref_auto_", "ref_", "u_") for j in joints]
+    names += [f"tip_{c}" for c in "xyz"] + [f"grapple_{c}" for c in "xyz"]
+    names += [f"grapple_{c}" for c in ("qw", "qx", "qy", "qz")]
+    names += [f"log{i}_{c}" for i in range(n_logs) for c in LOG_FIELDS[:3]]
+    names += [f"log{i}_{c}" for i in range(n_logs) for c in LOG_FIELDS[3:]]
+    names += [f"guide_{c}" for c in ("lx", "ly", "rx", "ry")]
+    names += [f"closest_{c}" for c in "xyz"] + [f"carrot_{c}" for c in "xyz"]
+    names += [f"ax_{a}" for a in AXES]
+    names += ["step", "t", "held", LSL_TIME, "claw_opening", "authority"]
+    names += ["disagreement"]  # filled at flush
+    return tuple(names)
+
+
 class Recorder:
-    """Per-step rows into column buffers, streamed to ``samples.arrows`` in batches.
+    """Per-step rows into one row buffer, streamed to ``samples.arrows`` in batches.
 
     ``rows_per_flush`` is the number of control steps per simulated second (the
     control rate); a batch is also written when ``flush_seconds`` of wall time have
@@ -312,33 +332,36 @@ class Recorder:
         if not set(res) <= set(floats32):
             wrong = sorted(set(res) - set(floats32))
             raise ValueError(f"resolution names columns that are not float32 samples: {wrong}")
-        # The float32 columns, in the schema's order, are one row of `_f32` per step; the
-        # quantum of each (0: kept as it is). ``held`` (int32) stands between the pose
-        # and the logs in the schema, so the columns are put back around it at flush.
+        layout = row_layout(joints, n_logs)
+        at = {name: k for k, name in enumerate(layout)}
+        # The flush takes the columns of each type out of the row buffer as one block, in
+        # the schema's order (`_groups`), and `_order` puts the blocks' columns, the
+        # buttons' and ``state`` back in the schema's order; the float32 columns are
+        # rounded to their quantum (0: kept as they are).
+        self._groups = {
+            kind: np.array([at[n] for n, t in columns if t == kind])
+            for kind in (pa.float64(), pa.float32(), pa.int64(), pa.int32())
+        }
+        pooled = [n for kind in self._groups for n, t in columns if t == kind]
+        pooled += [f"btn_{b}" for b in BUTTONS] + ["state"]
+        self._order = [pooled.index(n) for n, _ in columns]
         self._quanta = np.array([res.get(n, 0.0) for n in floats32])
-        nj = len(joints)
-        self._held_at = 6 * nj + 11  # joints (q, qd, ref_op, ref_auto, ref, u), pose
-        self._logs_end = self._held_at + 7 * n_logs
-        self._refs = (2 * nj, 3 * nj, 4 * nj)  # ref_op and ref_auto, for the disagreement
+        # ref_op and ref_auto, for the disagreement
+        self._refs = tuple(at[f"{p}{joints[0]}"] for p in ("ref_op_", "ref_auto_", "ref_"))
         self._gap_at = floats32.index("disagreement")
+        self._copied = at["step"]  # the concatenation fills the row up to the scalars
         self.rows = 0  # rows written to the stream so far
         self.batches = 0
         self._cap = int(rows_per_flush)
         self._flush_seconds = flush_seconds
         self._monotonic = monotonic
-        cap = self._cap
         self._n = 0
-        self._step = np.zeros(cap, dtype=np.int64)
-        self._t = np.zeros(cap)
-        self._ax = np.zeros((cap, len(AXES)))
-        self._btn = np.zeros((cap, len(BUTTONS)), dtype=bool)
-        # float64 until the flush rounds and casts them, as the values were handed over
-        self._f32 = np.zeros((cap, len(floats32)))
-        self._logs_view = self._f32[:, self._held_at : self._logs_end].reshape(cap, n_logs, 7)
-        self._held = np.zeros(cap, dtype=np.int32)
-        self._state: list[str] = [""] * cap
-        self._lsl_time = np.full(cap, np.nan)
-        self._n_logs = n_logs
+        # float64 as the values were handed over (exact for ``step`` and ``held`` too);
+        # the flush rounds and casts
+        self._rows = np.zeros((self._cap, len(layout)))
+        # apart: in the concatenation their cast to float cost more than this copy (cold)
+        self._btn = np.zeros((self._cap, len(BUTTONS)), dtype=bool)
+        self._state: list[str] = [""] * self._cap
         self._file = pa.OSFile(str(self.stream_path), "wb")
         # Emptied into the file after every batch (`_write`): the IPC writer writes each
         # column buffer on its own, which unbuffered were ~150 write calls a batch.
@@ -352,28 +375,41 @@ class Recorder:
 
     def record(self, step: StepRecord, lsl_time: float = math.nan) -> None:
         """One control step; ``lsl_time`` is its sample's LSL timestamp (NaN: not sent)."""
+        # Every numpy call costs about as much as the few values it copies (more in the
+        # loop, where it runs cold), so the step's arrays go into the row in one
+        # concatenation (`row_layout`), which also checks that their sizes add up; the
+        # rest are scalar assignments into the same row.
         i = self._n
-        self._lsl_time[i] = lsl_time
-        obs, cmd = step.obs, step.cmd
-        self._step[i] = step.index
-        self._t[i] = step.t
-        self._ax[i] = step.inp.axes
-        self._btn[i] = step.inp.buttons
-        self._held[i] = len(obs.held)
-        # one row in the schema's order: the joints and the pose in one concatenation
-        # (cheaper than ten assignments), the rest assigned
-        row, a, b = self._f32[i], self._held_at, self._logs_end
-        joints = (obs.q, obs.qd, cmd.operator_ref, cmd.automation_ref, cmd.qd_ref, step.u)
-        pose = (obs.tip, obs.grapple_pos, obs.grapple_quat, (obs.claw_opening,))
-        np.concatenate([*joints, *pose], out=row[:a])
-        if self._n_logs:
-            logs = self._logs_view[i]
-            logs[:, :3] = obs.log_pos
-            logs[:, 3:] = obs.log_quat
-        row[b : b + 4] = cmd.guidance.reshape(4)
-        row[b + 4] = cmd.authority  # b + 5, the disagreement, is filled at flush
-        row[b + 6 : b + 9] = _NAN3 if cmd.closest is None else cmd.closest
-        row[b + 9 : b + 12] = _NAN3 if cmd.carrot is None else cmd.carrot
+        obs, cmd, inp = step.obs, step.cmd, step.inp
+        row = self._rows[i]
+        np.concatenate(
+            (
+                obs.q,
+                obs.qd,
+                cmd.operator_ref,
+                cmd.automation_ref,
+                cmd.qd_ref,
+                step.u,
+                obs.tip,
+                obs.grapple_pos,
+                obs.grapple_quat,
+                obs.log_pos.ravel(),
+                obs.log_quat.ravel(),
+                cmd.guidance.ravel(),
+                _NAN3 if cmd.closest is None else cmd.closest,
+                _NAN3 if cmd.carrot is None else cmd.carrot,
+                inp.axes,
+            ),
+            out=row[: self._copied],
+        )
+        k = self._copied  # the scalars, in `row_layout`'s order
+        row[k] = step.index
+        row[k + 1] = step.t
+        row[k + 2] = len(obs.held)
+        row[k + 3] = lsl_time
+        row[k + 4] = obs.claw_opening
+        row[k + 5] = cmd.authority
+        self._btn[i] = inp.buttons
         self._state[i] = cmd.state
         self._n = i + 1
         if self._n == self._cap or self._monotonic() - self._last_flush >= self._flush_seconds:
@@ -385,20 +421,16 @@ class Recorder:
         self._last_flush = self._monotonic()
         if n == 0 or self.closed:
             return
-        arrays: list[Any] = [pa.array(self._step[:n].copy()), pa.array(self._t[:n].copy())]
-        arrays += _columns(self._ax[:n], None, np.float64)
-        btn = np.ascontiguousarray(self._btn[:n].T)
-        arrays += [pa.array(col) for col in btn]
-        f32 = self._f32[:n]
+        rows = self._rows[:n]
+        f64, f32, i64, i32 = (rows.T[at] for at in self._groups.values())
         # ‖ref_op − ref_auto‖ per row, vectorised here rather than per step.
         op, auto, end = self._refs
-        f32[:, self._gap_at] = np.linalg.norm(f32[:, op:auto] - f32[:, auto:end], axis=1)
-        floats = _columns(f32, self._quanta)
-        arrays += floats[: self._held_at]
-        arrays.append(pa.array(self._held[:n].copy()))
-        arrays += floats[self._held_at :]
-        arrays.append(pa.array(self._state[:n], type=pa.string()))
-        arrays.append(pa.array(self._lsl_time[:n].copy()))
+        f32[self._gap_at] = np.linalg.norm(rows[:, op:auto] - rows[:, auto:end], axis=1)
+        pool = _columns(f64, None, np.float64) + _columns(f32, self._quanta, np.float32)
+        pool += _columns(i64, None, np.int64) + _columns(i32, None, np.int32)
+        pool += _bool_columns(self._btn[:n].T)
+        pool.append(pa.array(self._state[:n], type=pa.string()))
+        arrays = [pool[k] for k in self._order]
         self._write(pa.RecordBatch.from_arrays(arrays, schema=self.schema))
         self.rows += n
         self.batches += 1
@@ -430,18 +462,33 @@ class Recorder:
         self.closed = True
 
 
-def _columns(
-    block: np.ndarray, quanta: np.ndarray | None, dtype: type = np.float32
-) -> list[pa.Array]:
-    """The columns of ``block`` (rows × columns), column k rounded to ``quanta[k]`` (0: as
-    it is), cast to ``dtype``. One transpose copy (and cast) per flush gives contiguous
-    columns Arrow can wrap without copying again."""
-    cols = np.array(block.T, dtype=np.float64)
+def _columns(cols: np.ndarray, quanta: np.ndarray | None, dtype: type) -> list[pa.Array]:
+    """The rows of ``cols`` (columns × rows) as Arrow columns, row k rounded to
+    ``quanta[k]`` (0: as it is), cast to ``dtype``. The cast writes them into one contiguous
+    block, and each column is a slice of one Arrow array over it: in the loop's cold
+    caches, wrapping each column with ``pa.array`` cost about 20 µs, a slice a few."""
     if quanta is not None and quanta.any():
         k = quanta > 0
+        cols = np.array(cols, dtype=np.float64)
         cols[k] = quantize(cols[k], quanta[k, None])
-    cols = np.ascontiguousarray(cols, dtype=dtype)
-    return [pa.array(c) for c in cols]
+    block = np.ascontiguousarray(cols, dtype=dtype)
+    n = block.shape[1]
+    kind = pa.from_numpy_dtype(block.dtype)
+    whole = pa.Array.from_buffers(kind, block.size, [None, pa.py_buffer(block)])
+    return [whole.slice(k * n, n) for k in range(block.shape[0])]
+
+
+def _bool_columns(cols: np.ndarray) -> list[pa.Array]:
+    """The rows of ``cols`` (columns × rows) as Arrow boolean columns: each row's
+    bits packed on its own (Arrow's order, least significant bit first), so every column
+    starts on a byte."""
+    packed = np.ascontiguousarray(np.packbits(cols, axis=1, bitorder="little"))
+    n, width = cols.shape[1], packed.shape[1]
+    whole = pa.py_buffer(packed)
+    return [
+        pa.Array.from_buffers(pa.bool_(), n, [None, whole.slice(k * width, width)])
+        for k in range(cols.shape[0])
+    ]
 
 
 def read_stream(path: Path) -> pa.Table | None:

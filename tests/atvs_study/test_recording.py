@@ -151,6 +151,18 @@ def test_samples_parquet_equals_what_was_recorded(tmp_path):
     assert b"ARROW:schema" not in pq.ParquetFile(tmp_path / SAMPLES_PARQUET).metadata.metadata
 
 
+@pytest.mark.parametrize("rows_per_flush", [9, 100])
+def test_batches_longer_than_a_byte_of_bits_keep_every_column(tmp_path, rows_per_flush):
+    # a batch of the study's length (100 rows: 1 s at 100 Hz) and one just past 8 rows,
+    # where a boolean column's bits spill into a second byte
+    steps = make_steps(123, seed=5)
+    rec = Recorder(tmp_path, joints=JOINTS, n_logs=N_LOGS, rows_per_flush=rows_per_flush)
+    for s in steps:
+        rec.record(s)
+    assert rec.close() == 123
+    assert_table_equals(pq.read_table(tmp_path / SAMPLES_PARQUET), steps)
+
+
 def test_parquet_carries_the_checksum_of_its_rows(tmp_path):
     from analysis.integrity import CHECKSUM_KEY, samples_sha256
 
