@@ -28,6 +28,7 @@ class BenchConfig:
     loop_seconds: float = 20.0  # per mode, for raw engine vs closed loop
     repeat: int = 3  # best of N for the loop and raw timings
     record_seconds: float = 60.0  # the recorder on/off and rerun export trial
+    record_pairs: int = 6  # recorder on/off pairs of that trial, medians (`recording_cost`)
     record_mode: str = "manual"
     dry_participants: int = 4
     dry_measured_trials: int = 1  # per condition, no practice trial
@@ -43,8 +44,8 @@ class BenchConfig:
     baseline: Path | None = None
 
     def __post_init__(self) -> None:
-        if self.repeat < 1:
-            raise ValueError("BenchConfig.repeat must be >= 1")
+        if self.repeat < 1 or self.record_pairs < 1:
+            raise ValueError("BenchConfig.repeat and record_pairs must be >= 1")
         for name in ("loop_seconds", "record_seconds", "dry_time_limit", "interactive_seconds"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"BenchConfig.{name} must be > 0")
@@ -58,6 +59,7 @@ class BenchConfig:
             loop_seconds=3.0,
             repeat=1,
             record_seconds=10.0,
+            record_pairs=2,
             dry_participants=2,
             dry_time_limit=3.0,
             interactive_seconds=10.0,

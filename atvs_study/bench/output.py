@@ -93,7 +93,8 @@ def _loop_lines(loops: Mapping[str, Any]) -> list[str]:
 def _recording_lines(recording: Mapping[str, Any]) -> list[str]:
     out = [
         "",
-        "Recording (same trial, recorder on vs off, in CPU time) and rerun export (wall)",
+        "Recording (same trial, recorder on vs off, in CPU time, medians of "
+        f"{_pairs(recording)} alternating pairs) and rerun export (wall)",
         f"{'system':<16} {'trial s':>7} {'off ms/s':>9} {'on ms/s':>8} {'parquet s':>9} "
         f"{'overhead':>9} {'rerun s':>8} {'per 60 s':>9} {'MB/min':>7}",
     ]
@@ -106,6 +107,12 @@ def _recording_lines(recording: Mapping[str, Any]) -> list[str]:
             f"{_f(x.get('parquet_mb_per_min'), '.2f'):>7}"
         )
     return out
+
+
+def _pairs(recording: Mapping[str, Any]) -> str:
+    """The pairs the recording section ran (results before they were counted: best of N)."""
+    counts = {x.get("pairs") for x in recording.values()}
+    return "?" if None in counts else "/".join(str(c) for c in sorted(counts))
 
 
 def _automation_lines(auto: Mapping[str, Any]) -> list[str]:

@@ -4,12 +4,15 @@ conversion, and the rerun export."""
 from __future__ import annotations
 
 import math
+import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from atvs_study.bench.closed_loop import load_pilot, study_trial
 from atvs_study.bench.config import BenchConfig, Progress
+from atvs_study.bench.trees import alternating
 from atvs_study.data_layout import SAMPLES_PARQUET, TRIAL_FILE
 from atvs_study.loop import Loop
 from sims.base import System
@@ -28,37 +31,47 @@ def bench_recording(
     pilot = load_pilot(system, cfg)
     mode = cfg.record_mode
     name = system.spec.name
-    progress.step(f"{name}: recorder on/off and rerun export ({cfg.record_seconds:g} s trial)")
-    best = {"off": math.inf, "on": math.inf, "close": math.inf}
-    record_phase = math.inf
+    progress.step(
+        f"{name}: recorder on/off ({cfg.record_pairs} pairs) and rerun export "
+        f"({cfg.record_seconds:g} s trial)"
+    )
+    runs: dict[str, list[float]] = {"off": [], "on": [], "close": [], "record": []}
     tdir = None
+
+    def run(on: bool, rep: int) -> float:
+        system.reset(scenario=pilot.scenario, seed=cfg.seed)
+        build = study_trial(
+            system, pilot, mode, seed=cfg.seed, record_dir=(tmp / "rec") if on else None
+        )
+        parts = build(system, rep)
+        loop = Loop(
+            system, parts.operator, parts.arbiter, config=pilot.config, recorder=parts.recorder
+        )
+        t0 = time.thread_time()
+        loop.run(cfg.record_seconds)
+        elapsed = time.thread_time() - t0
+        if on:
+            runs["record"].append(loop.phase_seconds()["record"])
+            t0 = time.process_time()
+            assert parts.close is not None
+            parts.close()
+            runs["close"].append(time.process_time() - t0)
+        return elapsed
+
     # In CPU time, not wall time: on a shared host the wall clock also counts the time the
     # process waited for a core, which at load 1-4 moved a 60 s trial by more than the
     # recorder costs (stop 29 read 25.8 % on the forwarder, 7.2 % in CPU time, 6 pairs).
     # The loop runs in this thread (thread CPU); the close may use Arrow's threads
-    # (process CPU). Each repetition swaps which run goes first, so a drift of the host
-    # between the two does not always fall on the same side.
-    for rep in range(cfg.repeat):
-        for on in (False, True) if rep % 2 == 0 else (True, False):
-            system.reset(scenario=pilot.scenario, seed=cfg.seed)
-            build = study_trial(
-                system, pilot, mode, seed=cfg.seed, record_dir=(tmp / "rec") if on else None
-            )
-            parts = build(system, rep)
-            loop = Loop(
-                system, parts.operator, parts.arbiter, config=pilot.config, recorder=parts.recorder
-            )
-            t0 = time.thread_time()
-            loop.run(cfg.record_seconds)
-            elapsed = time.thread_time() - t0
-            best["on" if on else "off"] = min(best["on" if on else "off"], elapsed)
-            if on:
-                record_phase = min(record_phase, loop.phase_seconds()["record"])
-                t0 = time.process_time()
-                assert parts.close is not None
-                parts.close()
-                best["close"] = min(best["close"], time.process_time() - t0)
-                tdir = tmp / "rec" / f"{name}-{mode}-{rep + 1}"
+    # (process CPU). A warm-up run first (first calls load code and fill caches); then
+    # the pairs, each swapping which run goes first, so a drift of the host between the
+    # two does not always fall on the same side; and medians, not bests: even in CPU time
+    # one pair's share moved from -20 % to +45 % at load 4, and the best of each side
+    # picks the luckiest run of each.
+    run(False, 0)
+    for rep, kind in alternating(("off", "on"), cfg.record_pairs):
+        runs[kind].append(run(kind == "on", rep))
+        if kind == "on":
+            tdir = tmp / "rec" / f"{name}-{mode}-{rep + 1}"
     assert tdir is not None
     write_json_atomic(
         tdir / TRIAL_FILE,
@@ -80,19 +93,34 @@ def bench_recording(
         export = min(export, time.perf_counter() - t0)
     seconds = round(cfg.record_seconds * pilot.config.control_rate) * pilot.config.period
     parquet_bytes = (tdir / SAMPLES_PARQUET).stat().st_size
+    med = {k: statistics.median(v) for k, v in runs.items()}
     return {
         "mode": mode,
         "clock": "cpu",  # loop: thread CPU time, close: process CPU time
+        "statistic": "median",
+        "pairs": cfg.record_pairs,
         "seconds": seconds,
         "rows": round(seconds * pilot.config.control_rate),
-        "loop_off_ms_per_sim_s": 1e3 * best["off"] / seconds,
-        "loop_on_ms_per_sim_s": 1e3 * best["on"] / seconds,
-        "record_phase_ms_per_sim_s": 1e3 * record_phase / seconds,
-        "parquet_close_s": best["close"],
-        "overhead_fraction": (best["on"] + best["close"] - best["off"]) / best["off"],
+        "loop_off_ms_per_sim_s": 1e3 * med["off"] / seconds,
+        "loop_on_ms_per_sim_s": 1e3 * med["on"] / seconds,
+        "record_phase_ms_per_sim_s": 1e3 * med["record"] / seconds,
+        "parquet_close_s": med["close"],
+        "overhead_fraction": recorder_overhead(runs["off"], runs["on"], runs["close"]),
+        # each pair's own share, in run order: how far one pair strays on this host
+        "pair_overheads": [
+            (a + c - b) / b for a, c, b in zip(runs["on"], runs["close"], runs["off"], strict=True)
+        ],
         "rerun_export_s": export,
         "rerun_export_s_per_60s": export * 60.0 / seconds,
         "rrd_bytes": rrd.stat().st_size,
         "parquet_bytes": parquet_bytes,
         "parquet_mb_per_min": parquet_bytes / 1e6 * 60.0 / seconds,
     }
+
+
+def recorder_overhead(off: Sequence[float], on: Sequence[float], close: Sequence[float]) -> float:
+    """The recorder's cost as a fraction of the loop without it, from runs of the same
+    trial: (median on + median close − median off) / median off, the close (the stream's
+    conversion to parquet) counted once per recorded trial."""
+    base = statistics.median(off)
+    return (statistics.median(on) + statistics.median(close) - base) / base

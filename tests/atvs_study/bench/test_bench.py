@@ -12,6 +12,7 @@ from atvs_study.bench.config import PILOTS, PROTOCOLS_DIR, BenchConfig
 from atvs_study.bench.measure import drift_per_minute, end_lag, first_reaction, percentiles
 from atvs_study.bench.output import format_table, write_json
 from atvs_study.bench.pilot_copies import toml_dumps, write_protocol
+from atvs_study.bench.recording_cost import recorder_overhead
 from atvs_study.bench.run import run_bench
 from atvs_study.protocol import load_protocol
 
@@ -85,6 +86,14 @@ def test_first_reaction_ignores_settling_before_the_quiet_half_and_reports_none(
     assert first_reaction(u, inject=150, quiet_from=100) is None
     with pytest.raises(ValueError):
         first_reaction(u, inject=100, quiet_from=150)
+
+
+def test_the_recorder_overhead_is_of_the_medians_with_the_close_counted_once():
+    # one off run slowed by the host (30) and one on run (50): medians ignore both, where
+    # the best of each side took the luckiest run (off 10 against on 11.5)
+    off, on, close = [10.0, 30.0, 11.0], [12.0, 11.5, 50.0], [0.5, 0.4, 0.6]
+    assert recorder_overhead(off, on, close) == pytest.approx((12.0 + 0.5 - 11.0) / 11.0)
+    assert recorder_overhead([2.0], [2.0], [0.0]) == 0.0
 
 
 def test_toml_round_trip_and_the_reduced_protocol(tmp_path):
@@ -196,6 +205,8 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
         ):
             assert _finite_positive(rec[key]), (name, key)
         assert rec["rows"] == 30
+        assert rec["statistic"] == "median" and rec["pairs"] == cfg.record_pairs == 6
+        assert len(rec["pair_overheads"]) == cfg.record_pairs
         dry = r["dry_run"]["systems"][name]
         for jobs in ("1", "2", "local:1", "local:2"):
             row = dry["jobs"][jobs]
