@@ -46,7 +46,7 @@ from atvs_study.operators.base import AXES, BUTTONS
 from sims.base import JointKind, SystemSpec
 
 FLUSH_WALL_SECONDS = 1.0
-ZSTD_LEVEL = 9  # samples.parquet (`write_samples_parquet`)
+ZSTD_LEVEL = 3  # samples.parquet (`write_samples_parquet`)
 LOG_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz")
 RESOLUTION_KEY = "resolution"  # samples metadata: JSON {"2^-13": [column, …], …}
 
@@ -520,8 +520,12 @@ def write_samples_parquet(table: pa.Table, path: Path) -> None:
     mantissa bytes repeat from row to row, and splitting the bytes into streams lets the
     compressor see that (more so for the columns rounded to their resolution, whose low
     mantissa bytes are then 0). Only the ``state`` strings use a dictionary; ``step`` is
-    0, 1, 2, … and costs almost nothing delta-encoded. zstd level 9 rather than the
-    default 1: 5 % smaller for about 20 ms more per simulated minute, once at trial end.
+    0, 1, 2, … and costs almost nothing delta-encoded. zstd level 3: level 9 made the
+    demo's files 2.4 % (forwarder) and 2.0 % (loader) smaller but took 80 % and 60 % more
+    CPU to write them (1.08 against 0.62 and 0.49 against 0.30 ms per simulated second;
+    stop 31), paid at every trial's end, where the recorder's cost is held to 10 % of
+    the loop; the forwarder's demo then writes 0.47 MB per simulated minute (goal
+    ≤ 0.5). Any level reads back the same (zstd decompresses every level alike).
     No min/max statistics: a file is one row group, nothing filters on them, and they
     cost about 9 kB a file. No Arrow schema blob either (``store_schema=False``):
     parquet's own types restore every column's type exactly (float32/64, int32/64,
