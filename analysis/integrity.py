@@ -34,9 +34,7 @@ def samples_sha256(table: pa.Table) -> str:
         nulls = column.null_count > 0
         kind = column.type
         if pa.types.is_string(kind) or pa.types.is_large_string(kind):
-            for value in column.to_pylist():
-                data = (value or "").encode("utf-8")
-                digest.update(len(data).to_bytes(4, "little") + data)
+            digest.update(_string_records(column))
         elif pa.types.is_boolean(kind):
             values = pc.fill_null(column, False).to_numpy(zero_copy_only=False)
             digest.update(values.astype(np.uint8).tobytes())
@@ -49,3 +47,27 @@ def samples_sha256(table: pa.Table) -> str:
         if nulls:
             digest.update(column.is_valid().to_numpy(zero_copy_only=False).astype(np.uint8))
     return digest.hexdigest()
+
+
+def _string_records(column: pa.Array) -> np.ndarray:
+    """A string column's bytes as the digest takes them: each value's 4-byte little-endian
+    length, then its UTF-8 bytes (a null as ""). Built from Arrow's offsets and data in a
+    few array operations: value by value in Python it was most of a trial's close (the
+    ``state`` of 6000 rows, about 20 ms, against 10 for writing the whole file)."""
+    if column.null_count:
+        column = pc.fill_null(column, "")
+    n = len(column)
+    _, offsets_buffer, data_buffer = column.buffers()
+    kind = np.int64 if pa.types.is_large_string(column.type) else np.int32
+    offsets = np.frombuffer(offsets_buffer, dtype=kind)[column.offset : column.offset + n + 1]
+    offsets = offsets.astype(np.int64)
+    lengths = np.diff(offsets)
+    out = np.empty(4 * n + int(lengths.sum()), dtype=np.uint8)
+    # value i's length goes at 4 i plus the bytes of the values before it; its text follows
+    at = (4 * np.arange(n) + offsets[:-1] - offsets[0])[:, None] + np.arange(4)
+    out[at] = lengths.astype("<u4").view(np.uint8).reshape(n, 4)
+    text = np.ones(out.size, dtype=bool)
+    text[at] = False
+    if data_buffer is not None:
+        out[text] = np.frombuffer(data_buffer, dtype=np.uint8)[offsets[0] : offsets[-1]]
+    return out
