@@ -94,7 +94,8 @@ def _recording_lines(recording: Mapping[str, Any]) -> list[str]:
     out = [
         "",
         "Recording (same trial, recorder on vs off, in CPU time, medians of "
-        f"{_pairs(recording)} alternating pairs) and rerun export (wall)",
+        f"{_pairs(recording)} alternating pairs; overhead: the median pair's) and rerun "
+        "export (wall)",
         f"{'system':<16} {'trial s':>7} {'off ms/s':>9} {'on ms/s':>8} {'parquet s':>9} "
         f"{'overhead':>9} {'rerun s':>8} {'per 60 s':>9} {'MB/min':>7}",
     ]

@@ -64,9 +64,10 @@ def bench_recording(
     # The loop runs in this thread (thread CPU); the close may use Arrow's threads
     # (process CPU). A warm-up run first (first calls load code and fill caches); then
     # the pairs, each swapping which run goes first, so a drift of the host between the
-    # two does not always fall on the same side; and medians, not bests: even in CPU time
-    # one pair's share moved from -20 % to +45 % at load 4, and the best of each side
-    # picks the luckiest run of each.
+    # two does not always fall on the same side; and the median of the pairs' own shares,
+    # not the best of each side (which picks the luckiest run of each): even in CPU time
+    # one pair's share moved from -20 % to +45 % at load 4, and the two runs of a pair,
+    # minutes apart at most, see the same load where runs of different pairs do not.
     run(False, 0)
     for rep, kind in alternating(("off", "on"), cfg.record_pairs):
         runs[kind].append(run(kind == "on", rep))
@@ -94,6 +95,7 @@ def bench_recording(
     seconds = round(cfg.record_seconds * pilot.config.control_rate) * pilot.config.period
     parquet_bytes = (tdir / SAMPLES_PARQUET).stat().st_size
     med = {k: statistics.median(v) for k, v in runs.items()}
+    shares = pair_overheads(runs["off"], runs["on"], runs["close"])
     return {
         "mode": mode,
         "clock": "cpu",  # loop: thread CPU time, close: process CPU time
@@ -105,11 +107,8 @@ def bench_recording(
         "loop_on_ms_per_sim_s": 1e3 * med["on"] / seconds,
         "record_phase_ms_per_sim_s": 1e3 * med["record"] / seconds,
         "parquet_close_s": med["close"],
-        "overhead_fraction": recorder_overhead(runs["off"], runs["on"], runs["close"]),
-        # each pair's own share, in run order: how far one pair strays on this host
-        "pair_overheads": [
-            (a + c - b) / b for a, c, b in zip(runs["on"], runs["close"], runs["off"], strict=True)
-        ],
+        "overhead_fraction": statistics.median(shares),
+        "pair_overheads": shares,  # in run order: how far one pair strays on this host
         "rerun_export_s": export,
         "rerun_export_s_per_60s": export * 60.0 / seconds,
         "rrd_bytes": rrd.stat().st_size,
@@ -118,9 +117,10 @@ def bench_recording(
     }
 
 
-def recorder_overhead(off: Sequence[float], on: Sequence[float], close: Sequence[float]) -> float:
-    """The recorder's cost as a fraction of the loop without it, from runs of the same
-    trial: (median on + median close − median off) / median off, the close (the stream's
-    conversion to parquet) counted once per recorded trial."""
-    base = statistics.median(off)
-    return (statistics.median(on) + statistics.median(close) - base) / base
+def pair_overheads(
+    off: Sequence[float], on: Sequence[float], close: Sequence[float]
+) -> list[float]:
+    """Each pair's recorder cost as a fraction of its loop without the recorder, from pairs
+    of runs of the same trial: (on + close − off) / off, the close (the stream's conversion
+    to parquet) counted once per recorded trial."""
+    return [(a + c - b) / b for b, a, c in zip(off, on, close, strict=True)]

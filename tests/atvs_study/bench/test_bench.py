@@ -12,7 +12,7 @@ from atvs_study.bench.config import PILOTS, PROTOCOLS_DIR, BenchConfig
 from atvs_study.bench.measure import drift_per_minute, end_lag, first_reaction, percentiles
 from atvs_study.bench.output import format_table, write_json
 from atvs_study.bench.pilot_copies import toml_dumps, write_protocol
-from atvs_study.bench.recording_cost import recorder_overhead
+from atvs_study.bench.recording_cost import pair_overheads
 from atvs_study.bench.run import run_bench
 from atvs_study.protocol import load_protocol
 
@@ -88,12 +88,12 @@ def test_first_reaction_ignores_settling_before_the_quiet_half_and_reports_none(
         first_reaction(u, inject=100, quiet_from=150)
 
 
-def test_the_recorder_overhead_is_of_the_medians_with_the_close_counted_once():
-    # one off run slowed by the host (30) and one on run (50): medians ignore both, where
-    # the best of each side took the luckiest run (off 10 against on 11.5)
-    off, on, close = [10.0, 30.0, 11.0], [12.0, 11.5, 50.0], [0.5, 0.4, 0.6]
-    assert recorder_overhead(off, on, close) == pytest.approx((12.0 + 0.5 - 11.0) / 11.0)
-    assert recorder_overhead([2.0], [2.0], [0.0]) == 0.0
+def test_each_pair_of_recorder_runs_gives_its_own_share_with_the_close_counted_once():
+    off, on, close = [10.0, 30.0, 11.0], [12.0, 33.0, 11.0], [0.5, 0.3, 0.0]
+    shares = pair_overheads(off, on, close)
+    assert shares == pytest.approx([2.5 / 10.0, 3.3 / 30.0, 0.0])
+    with pytest.raises(ValueError):  # a pair is two runs: no run left without its other
+        pair_overheads(off, on[:2], close[:2])
 
 
 def test_toml_round_trip_and_the_reduced_protocol(tmp_path):
@@ -207,6 +207,8 @@ def test_tiny_bench_has_every_section_with_finite_positive_numbers(tmp_path):
         assert rec["rows"] == 30
         assert rec["statistic"] == "median" and rec["pairs"] == cfg.record_pairs == 6
         assert len(rec["pair_overheads"]) == cfg.record_pairs
+        middle = sorted(rec["pair_overheads"])[2:4]  # of 6: the median is their mean
+        assert rec["overhead_fraction"] == pytest.approx(sum(middle) / 2)
         dry = r["dry_run"]["systems"][name]
         for jobs in ("1", "2", "local:1", "local:2"):
             row = dry["jobs"][jobs]
