@@ -31,9 +31,10 @@ Sections (each a key of the JSON; the table prints them in this order)::
                    release, wall time per re-plan (p99 against one control period)
     budget         each goal of the performance budget: met / missed with the value
 
-Timings are best of ``repeat`` where a run is cheap; machines are shared, so compare
-numbers from one run, not across runs. Nothing here asserts speed: the tests check the
-measurement logic on tiny configurations.
+Timings are best of ``repeat`` where a run is cheap; the recorder's overhead is the
+median of ``record_pairs`` on/off pairs' own shares, in CPU time (`recording_cost`);
+machines are shared, so compare numbers from one run, not across runs. Nothing here
+asserts speed: the tests check the measurement logic on tiny configurations.
 
 One module per section, plus the shared ones, each named for what it measures or holds
 (not after the module it measures): `config` (what to run, progress lines), `measure`
