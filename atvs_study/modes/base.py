@@ -182,9 +182,12 @@ AUTOMATION: tuple[ParamSpec, ...] = (
         name="cycle_version",
         default=7,
         minimum=1,
-        maximum=7,
+        maximum=8,
         recorded=1,
-        doc="7: as 6, and while the held log is lowered into place the boom tip follows "
+        doc="8 (opt-in: 0.01-0.03 s slower): as 7, and that damping acts about the angle "
+        "the load rests at (a log gripped off its middle hangs leaning) instead of plumb, "
+        "so the tip stays on the path's end; "
+        "7: as 6, and while the held log is lowered into place the boom tip follows "
         "the grapple's swing, which damps it before the release; "
         "6: as 5, and a held log is planned as the log it is, its axis at the yaw the "
         "rotator turns it to along the path, instead of the disc of half its length, and "

@@ -116,6 +116,10 @@ class TaskConfig:
     # while the held log is lowered into place (to_place's ``down``) the tip follows the
     # grapple's swing, which damps it (`_swing_damping`); False: cycle_version 1 to 6
     swing_damp: bool = True
+    # … about the load's resting angle, not plumb: a log gripped off its middle hangs
+    # leaning, and damping the lean drags the tip off the path's end (`_swing_damping`);
+    # False: cycle_version 7
+    swing_rest: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -180,6 +184,11 @@ class WorkCycle:
         self._unheld = 0.0
         self._t_prev: float | None = None
         self._tip_prev: np.ndarray | None = None
+        self._grapple_prev: list[np.ndarray] = []  # the last two periods' grapple positions
+        self._grapple_acc = np.zeros(3)  # its acceleration, by their second difference
+        self._dt_prev = 0.0
+        self._rest: np.ndarray | None = None  # the carried grapple's rest offset, its frame
+        self._rest_n = 0  # … from this many samples
         self._initial: set[int] | None = None
         self._placed: set[int] = set()  # placed by this cycle (not there at the start)
         self._pick_log = -1
@@ -238,6 +247,8 @@ class WorkCycle:
         if self._tip_prev is not None and dt > 0:
             speed = vnorm(obs.tip - self._tip_prev) / dt
         self._t_prev, self._tip_prev = t, obs.tip.copy()
+        if self.config.swing_rest:
+            self._track_grapple(obs, dt)
         events: list[Event] = []
         in_target = placed(obs.log_pos, obs.held, self._target_box)
         if self._initial is None:
@@ -318,18 +329,77 @@ class WorkCycle:
         return qd
 
     def _swing_damping(self, obs: Observation) -> np.ndarray:
-        """Tip velocity (m/s) toward where the grapple has swung, ``k`` times its offset:
-        a pivot moved so turns the pendulum's θ'' = -ω²θ into θ'' = -ω²θ - kθ' (damping
-        ratio k / 2ω). ``k = ω``, half the critical gain: at 2ω the hydraulic drive's lag
-        (0.15 s) made it a 0.5 s oscillation of the tip. The swing left at the release is
-        the one the corner into the descent sets going (the tip's horizontal braking
-        ends within a fraction of a swing period, ≈ 3-7°, 2.7 s before the release), not
-        what the descent itself does; undamped, the release caught it at whatever phase
-        the stop came to (direct motors: 1.58° with cycle_version 6, 0.62° with 5, both
-        swinging 2° in their last second)."""
+        """Tip velocity (m/s) toward where the grapple has swung, ``k`` times its offset
+        from where it rests: a pivot moved so turns the pendulum's θ'' = -ω²(θ - θ₀) into
+        θ'' = -ω²(θ - θ₀) - kθ' (damping ratio k / 2ω). ``k = ω``, half the critical
+        gain: at 2ω the hydraulic drive's lag (0.15 s) made it a 0.5 s oscillation of the
+        tip. The swing left at the release is the one the corner into the descent sets
+        going (the tip's horizontal braking ends within a fraction of a swing period,
+        ≈ 3-7°, 2.7 s before the release), not what the descent itself does; undamped,
+        the release caught it at whatever phase the stop came to (direct motors: 1.58°
+        with cycle_version 6, 0.62° with 5, both swinging 2° in their last second).
+
+        Where it rests, θ₀, is not plumb when the log is gripped off its middle: the
+        load's centre of mass hangs under the tip, so the grapple leans (the hydraulic
+        pilot's first log, gripped 5.8 cm off: ≈ 2.5 cm, 1.1°), and an offset counted
+        from plumb (cycle_version 7) kept the tip moving after a grapple that swung
+        about that lean — the tracker held the tip 3.4 cm short of the path's end and
+        the release caught the grapple 4.4 cm off plumb (1.81°). From version 8 the
+        offset is counted from the rest `_track_grapple` estimates; no mass or grip
+        needs to be known."""
         g = obs.grapple_pos - obs.tip
         k = 2.0 * np.pi / swing_period(float(np.linalg.norm(g)))
+        rest = self._rest_offset(obs)
+        if rest is not None:
+            g = g - rest
         return np.array([k * g[0], k * g[1], 0.0])
+
+    def _track_grapple(self, obs: Observation, dt: float) -> None:
+        """Keep the grapple's acceleration a (m/s²) from its last three positions, one
+        control period apart, and, while a log is carried (to_place), the horizontal
+        offset g from the tip it would rest at: g + a / ω², the pendulum's own equation
+        (a = -ω²(g - g₀)), which a still grapple reads as its offset, lean and all, and
+        a swinging one as its rest. The grapple is no point mass, so that holds only
+        roughly (≈ 1 cm of a swing comes through); a grip's lean does not change while
+        it holds, so the estimate is the mean of every sample since the grip, kept in
+        the frame of the grapple's heading, where the lean stands still while the
+        rotator and the slew turn it (`_swing_damping`)."""
+        hist = self._grapple_prev
+        if len(hist) == 2 and dt > 0 and self._dt_prev > 0:
+            v1 = (obs.grapple_pos - hist[1]) / dt
+            v0 = (hist[1] - hist[0]) / self._dt_prev
+            self._grapple_acc = (v1 - v0) / (0.5 * (dt + self._dt_prev))
+        self._grapple_prev = [*hist[-1:], obs.grapple_pos.copy()]
+        self._dt_prev = dt
+        if self._state != "to_place" or not obs.held or len(hist) < 2:
+            self._rest = None
+            return
+        g = obs.grapple_pos - obs.tip
+        period = swing_period(float(np.linalg.norm(g)))
+        w2 = (2.0 * np.pi / period) ** 2
+        r = g[:2] + self._grapple_acc[:2] / w2
+        u, n = self._heading(obs)
+        local = np.array([r @ u, r @ n])
+        if self._rest is None:
+            self._rest, self._rest_n = local, 1
+        else:
+            self._rest_n += 1  # the mean of every sample since the grip
+            self._rest = self._rest + (local - self._rest) / self._rest_n
+
+    def _heading(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """The grapple's grip axis, level, and the level axis across it."""
+        a = rotate(obs.grapple_quat, self.frame.grip_axis)[:2]
+        u = a / max(float(np.linalg.norm(a)), 1e-9)
+        return u, np.array([-u[1], u[0]])
+
+    def _rest_offset(self, obs: Observation) -> np.ndarray | None:
+        """Where the carried grapple rests off the tip (3,), horizontal; None before
+        version 8 or with no estimate (`_track_grapple`)."""
+        if not self.config.swing_rest or self._rest is None:
+            return None
+        u, n = self._heading(obs)
+        r = self._rest[0] * u + self._rest[1] * n
+        return np.array([r[0], r[1], 0.0])
 
     def _yaw_feedforward(self, obs: Observation) -> float:
         """Rotator speed (rad/s) that turns the held log at its planned yaw's rate along

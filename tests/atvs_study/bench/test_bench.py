@@ -395,6 +395,86 @@ def test_the_swing_is_damped_while_the_log_is_lowered(monkeypatch, actuators):
     assert new["cycle_s"] <= old["cycle_s"] + 0.1  # and it costs no more than a few periods
 
 
+def _pilot_cycle_to_the_release(actuators: str, version: int) -> dict:
+    """The pilot's autonomous forwarder cycle (as the bench runs it) with
+    ``cycle_version`` up to the release: the tip, grapple and held log there against the
+    to_place leg's end (the place point, above the spot the log is set down on), the
+    held log's middle off the grapple, and the swing at the release."""
+    import sims
+    from atvs_study.bench.automation import swing_angle
+    from atvs_study.bench.closed_loop import condition, load_pilot
+    from atvs_study.bench.run import pilot_system_options
+    from atvs_study.loop import Loop
+    from atvs_study.modes import make_arbiter
+    from atvs_study.operators.scripted import ScriptedOperator, Segment
+
+    cfg = BenchConfig()
+    opts = {**pilot_system_options("forwarder830-v1", cfg), "actuators": actuators}
+    if actuators != "hydraulic":
+        opts.pop("hydraulic_tuning", None)
+    system = sims.make("forwarder830-v1", **opts)
+    pilot = load_pilot(system, cfg)
+    _, params = condition(pilot, "autonomous")
+    system.reset(pilot.scenario, seed=cfg.seed)
+    arb = make_arbiter(
+        system,
+        "autonomous",
+        {**params, "cycle_version": version},
+        goal=pilot.protocol.task.goal,
+        seed=cfg.seed,
+    )
+    task = arb.task
+    start = ScriptedOperator([Segment(start=0.0, end=0.2, buttons=("start",))])
+    loop = Loop(system, start, arb, config=pilot.config)
+    target, log = None, -1
+    for _ in range(round(60.0 / pilot.config.period)):
+        rec = loop.step()
+        o = rec.obs
+        if task.phase == "to_place" and task.leg is not None and o.held:
+            target, log = task.leg.target.copy(), o.held[0]
+        if task.phase == "release":
+            break
+    assert task.phase == "release" and target is not None
+    return {
+        "tip": float(np.hypot(*(o.tip - target)[:2])),
+        "grapple": float(np.hypot(*(o.grapple_pos - target)[:2])),
+        "log": float(np.hypot(*(o.log_pos[log] - target)[:2])),
+        "grip": float(np.hypot(*(o.log_pos[log] - o.grapple_pos)[:2])),
+        "swing_deg": swing_angle(o.tip, o.grapple_pos),
+    }
+
+
+def test_the_swing_is_damped_about_the_lean_of_a_log_gripped_off_its_middle():
+    """cycle_version 8 against 7 on the hydraulic pilot, whose first log is gripped
+    5.8 cm off its middle and so hangs leaning (its centre of mass under the tip): 7
+    damped the grapple's offset from plumb, so the tip kept following a lean that was no
+    swing and the tracker held it 3.4 cm short of the place point; 8 damps the offset
+    from the rest it estimates, and the tip stands on the place point at the release.
+    With the tip there and the load's centre of mass under it, the log's middle lies
+    between the spot and the grip's offset from it (it is set down by the grip, which the
+    aim does not count)."""
+    old, new = (
+        _pilot_cycle_to_the_release("hydraulic", 7),
+        _pilot_cycle_to_the_release("hydraulic", 8),
+    )
+    assert new["grip"] == pytest.approx(0.058, abs=0.005)  # the off-centre grip
+    assert old["tip"] >= 0.03  # version 7: the tip held back by the lean it chased
+    assert new["tip"] <= 0.01
+    assert new["log"] <= new["grip"]
+    assert new["swing_deg"] < old["swing_deg"]  # and less of the lean left at the release
+
+
+def test_damping_about_the_rest_leaves_no_more_swing_on_the_direct_motors():
+    """… and where the log is gripped at its middle (the direct motors' pilot: 2 mm off)
+    version 8 leaves no more swing at the release than 7 did (0.26 deg), the tip within
+    1.5 cm of the place point (7: 0.5 cm; 8: 1.1 cm, the rest estimate's error across
+    the log, where some of the swing comes through it)."""
+    old, new = _pilot_cycle_to_the_release("direct", 7), _pilot_cycle_to_the_release("direct", 8)
+    assert new["grip"] <= 0.005
+    assert new["swing_deg"] <= old["swing_deg"]
+    assert new["tip"] <= 0.015
+
+
 def test_the_dry_run_section_runs_a_baseline_tree_beside_this_one_in_turns(tmp_path):
     """``--baseline``: a throwaway copy of this tree as the old one; both trees ran their
     own pilot copies, alternating, and the ratio is read from their CPU per simulated s."""

@@ -389,9 +389,10 @@ def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
     assert r["lowest"] >= r["start_low"] - 0.02  # never lower than off the ground
 
 
-@pytest.mark.parametrize("version", [6, 7])
+@pytest.mark.parametrize("version", [6, 7, 8])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(version):
-    """cycle_version 6 and 7 (the tip following the swing while lowering): the log
+    """cycle_version 6, 7 and 8 (the tip following the swing while lowering, from 8
+    about the load's resting angle): the log
     planned at its yaw and turned to it; the executed log (the recorded pose, not the
     plan) stays the clearance from the stakes, the gate, the
     cab and the frames, with its yaw within the tolerance the plan grew the log by and
@@ -401,7 +402,7 @@ def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(vers
     )
 
 
-@pytest.mark.parametrize("version", [6, 7])
+@pytest.mark.parametrize("version", [6, 7, 8])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive(version):
     """… and on the hydraulic drive, whose grapple swings 4-5° while the log is lowered
     into the bunk: with the place's end margin only (0.3 m to the axis's end) the log's
