@@ -180,13 +180,15 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=7,
+        default=8,
         minimum=1,
-        maximum=8,
+        maximum=9,
         recorded=1,
-        doc="8 (opt-in: 0.01-0.03 s slower): as 7, and that damping acts about the angle "
-        "the load rests at (a log gripped off its middle hangs leaning) instead of plumb, "
-        "so the tip stays on the path's end; "
+        doc="9 (opt-in: 0.01-0.03 s slower): as 8, and the swing damping acts about the "
+        "angle the load rests at (a log gripped off its middle hangs leaning) instead of "
+        "plumb, so the tip stays on the path's end; "
+        "8: as 7, and grabbing by itself the automation fetches a log with no other log "
+        "within the open grapple's reach of its middle before one with; "
         "7: as 6, and while the held log is lowered into place the boom tip follows "
         "the grapple's swing, which damps it before the release; "
         "6: as 5, and a held log is planned as the log it is, its axis at the yaw the "

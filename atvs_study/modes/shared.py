@@ -183,8 +183,10 @@ def brief_for(
 
 def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     """``config`` as the work cycle ran with ``cycle_version = version`` (`modes.base`).
-    Before 8 the swing of a log lowered into place was damped about plumb, not the
-    angle the load rests at (`TaskConfig.swing_rest`); before 7 it was left to itself
+    Before 9 the swing of a log lowered into place was damped about plumb, not the
+    angle the load rests at (`TaskConfig.swing_rest`); before 8 the automation grabbing
+    by itself fetched the nearest log however crowded (`TaskConfig.clear_grip`); before
+    7 that swing was left to itself
     (`TaskConfig.swing_damp`); before 6 a held log was planned as the disc of half its
     length, the rotator turned it to the place's yaw at once and the place kept the end
     margin alone (`TaskConfig.oriented`); before 5 the planner took the lowest height
@@ -195,8 +197,10 @@ def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     it now, whatever the actuators' lag (`TaskConfig.lag_lead`); before 2 (before issue
     24) every leg lifts off vertically, an automated grab holds ``hold_time``, and a
     timed leg is at rest only once its generator is."""
-    if version < 8:
+    if version < 9:
         config = replace(config, swing_rest=False)
+    if version < 8:
+        config = replace(config, clear_grip=False)
     if version < 7:
         config = replace(config, swing_damp=False)
     if version < 6:
@@ -244,7 +248,7 @@ def make_arbiter(
         tip_speed=float(resolved.get("speed", defaults.tip_speed)),
         tip_accel=float(resolved.get("accel", defaults.tip_accel)),
     )
-    config = _cycle_version(config, int(resolved.get("cycle_version", 7)))
+    config = _cycle_version(config, int(resolved.get("cycle_version", 8)))
     task = WorkCycle(system.spec, scene, goal, config, kin)
     return SharedControl(
         mode_name=mode,

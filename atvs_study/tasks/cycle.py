@@ -118,8 +118,12 @@ class TaskConfig:
     swing_damp: bool = True
     # … about the load's resting angle, not plumb: a log gripped off its middle hangs
     # leaning, and damping the lean drags the tip off the path's end (`_swing_damping`);
-    # False: cycle_version 7
+    # False: cycle_version 1 to 8
     swing_rest: bool = True
+    # grabbing by itself, the automation fetches a log whose middle no other log lies
+    # within the open grapple's reach of before one crowded so (`_choose_log`); False:
+    # cycle_version 1 to 7
+    clear_grip: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -344,7 +348,7 @@ class WorkCycle:
         pilot's first log, gripped 5.8 cm off: ≈ 2.5 cm, 1.1°), and an offset counted
         from plumb (cycle_version 7) kept the tip moving after a grapple that swung
         about that lean — the tracker held the tip 3.4 cm short of the path's end and
-        the release caught the grapple 4.4 cm off plumb (1.81°). From version 8 the
+        the release caught the grapple 4.4 cm off plumb (1.81°). From version 9 the
         offset is counted from the rest `_track_grapple` estimates; no mass or grip
         needs to be known."""
         g = obs.grapple_pos - obs.tip
@@ -394,7 +398,7 @@ class WorkCycle:
 
     def _rest_offset(self, obs: Observation) -> np.ndarray | None:
         """Where the carried grapple rests off the tip (3,), horizontal; None before
-        version 8 or with no estimate (`_track_grapple`)."""
+        version 9 or with no estimate (`_track_grapple`)."""
         if not self.config.swing_rest or self._rest is None:
             return None
         u, n = self._heading(obs)
@@ -786,7 +790,15 @@ class WorkCycle:
     def _choose_log(self, obs: Observation) -> int:
         """The log to fetch next: the one in the source nearest the tip; when the source
         is empty, the nearest log outside the target (set down beside it or perched on a
-        pole): an operator picks such a log up again rather than stop. -1: none."""
+        pole): an operator picks such a log up again rather than stop. -1: none.
+
+        Grabbing by itself (``automate_grip``, from cycle_version 8), the automation
+        takes a log it can close the claws on first: one with another log's surface
+        within the open grapple's reach of its middle is fetched only when no other is
+        left. The claws closing across such a log land on its neighbour: the grapple
+        tilts on it and the claws stop half shut on top of the log, which stays (demo
+        S04 trial 18: a 4 m log's end 0.52 m beside the middle of the log nearest the
+        tip, seven grabs and 58 s before the pushed logs came apart)."""
         pos = obs.log_pos
         free = [
             i
@@ -798,7 +810,26 @@ class WorkCycle:
         pool = [i for i in free if self.source.contains(pos[i], margin=0.05)] or free
         if not pool:
             return -1
+        if self.config.clear_grip and self.config.automate_grip:
+            return min(
+                pool,
+                key=lambda i: (self._crowded(obs, i), float(np.linalg.norm(pos[i] - obs.tip))),
+            )
         return min(pool, key=lambda i: float(np.linalg.norm(pos[i] - obs.tip)))
+
+    def _crowded(self, obs: Observation, log: int) -> bool:
+        """Another log's surface lies within the open grapple's reach (``grapple_radius``,
+        level) of ``log``'s middle, where the automation grabs it."""
+        c = obs.log_pos[log][:2]
+        for j, p in enumerate(obs.log_pos):
+            if j == log or j in obs.held:
+                continue
+            axis = rotate(obs.log_quat[j], self.frame.log_axis)[:2]
+            half = 0.5 * self._length(j)
+            d = _segment_distance(c, p[:2] - half * axis, p[:2] + half * axis)
+            if d - self._radius(j) < self.config.grapple_radius:
+                return True
+        return False
 
     def _radius(self, i: int) -> float:
         r = self.scene.log_radius
@@ -905,3 +936,11 @@ def make_task(
     """The automated work cycle for ``goal`` (the loader's store-to-store task, or the
     forwarder's bunk → log → bunk transport)."""
     return WorkCycle(spec, scene, goal, config, kin)
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from the point ``p`` to the segment ``a``–``b`` (any dimension)."""
+    ab = b - a
+    den = float(ab @ ab)
+    u = 0.0 if den <= 0.0 else min(max(float((p - a) @ ab) / den, 0.0), 1.0)
+    return float(np.linalg.norm(p - (a + u * ab)))

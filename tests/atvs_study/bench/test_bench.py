@@ -301,7 +301,7 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
 @pytest.mark.xfail(
     strict=True,
     reason="issue 24: with the held log planned at its yaw and its swing damped while it "
-    "is lowered (cycle_version 7) the hydraulic forwarder's cycle is 26.55 s against a bound "
+    "is lowered (cycle_version 7, as 8) the hydraulic forwarder's cycle is 26.55 s against a bound "
     "of 19.77 s (1.34x; the bound is the time-optimal motion along the straight joint move), "
     "swing at the release 1.8 deg",
 )
@@ -322,7 +322,7 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
 @pytest.mark.xfail(
     strict=True,
     reason="issue 24: with the held log planned at its yaw and its swing damped while it "
-    "is lowered (cycle_version 7) the direct motors' cycle is 26.91 s against a bound of "
+    "is lowered (cycle_version 7, as 8) the direct motors' cycle is 26.91 s against a bound of "
     "19.60 s (1.37x; the time-optimal motion along the straight joint move, jerk dropped)",
 )
 def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
@@ -349,7 +349,7 @@ def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(m
         return automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
 
     r = run()
-    assert r["completed"] and r["mode_params"]["cycle_version"] == 7
+    assert r["completed"] and r["mode_params"]["cycle_version"] == 8
     pilot_condition = automation.condition
 
     def version_1(pilot, name):
@@ -445,17 +445,17 @@ def _pilot_cycle_to_the_release(actuators: str, version: int) -> dict:
 
 
 def test_the_swing_is_damped_about_the_lean_of_a_log_gripped_off_its_middle():
-    """cycle_version 8 against 7 on the hydraulic pilot, whose first log is gripped
+    """cycle_version 9 against 7 on the hydraulic pilot, whose first log is gripped
     5.8 cm off its middle and so hangs leaning (its centre of mass under the tip): 7
     damped the grapple's offset from plumb, so the tip kept following a lean that was no
-    swing and the tracker held it 3.4 cm short of the place point; 8 damps the offset
+    swing and the tracker held it 3.4 cm short of the place point; 9 damps the offset
     from the rest it estimates, and the tip stands on the place point at the release.
     With the tip there and the load's centre of mass under it, the log's middle lies
     between the spot and the grip's offset from it (it is set down by the grip, which the
     aim does not count)."""
     old, new = (
         _pilot_cycle_to_the_release("hydraulic", 7),
-        _pilot_cycle_to_the_release("hydraulic", 8),
+        _pilot_cycle_to_the_release("hydraulic", 9),
     )
     assert new["grip"] == pytest.approx(0.058, abs=0.005)  # the off-centre grip
     assert old["tip"] >= 0.03  # version 7: the tip held back by the lean it chased
@@ -466,10 +466,10 @@ def test_the_swing_is_damped_about_the_lean_of_a_log_gripped_off_its_middle():
 
 def test_damping_about_the_rest_leaves_no_more_swing_on_the_direct_motors():
     """… and where the log is gripped at its middle (the direct motors' pilot: 2 mm off)
-    version 8 leaves no more swing at the release than 7 did (0.26 deg), the tip within
-    1.5 cm of the place point (7: 0.5 cm; 8: 1.1 cm, the rest estimate's error across
+    version 9 leaves no more swing at the release than 7 did (0.26 deg), the tip within
+    1.5 cm of the place point (7: 0.5 cm; 9: 1.1 cm, the rest estimate's error across
     the log, where some of the swing comes through it)."""
-    old, new = _pilot_cycle_to_the_release("direct", 7), _pilot_cycle_to_the_release("direct", 8)
+    old, new = _pilot_cycle_to_the_release("direct", 7), _pilot_cycle_to_the_release("direct", 9)
     assert new["grip"] <= 0.005
     assert new["swing_deg"] <= old["swing_deg"]
     assert new["tip"] <= 0.015

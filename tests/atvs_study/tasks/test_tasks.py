@@ -163,6 +163,53 @@ def test_a_log_left_beside_the_target_is_fetched_when_the_source_is_empty():
     assert cycle.state.startswith("to_pick")
 
 
+def test_grabbing_by_itself_the_automation_fetches_a_log_its_claws_can_close_on():
+    """cycle_version 8, from the demo (S04 trial 18, autonomous): the log nearest the tip
+    (3.3 m) lay with the end of a 4 m log 0.52 m beside its middle, inside the open
+    grapple's reach (0.6 m); the claws closing across it landed on the neighbour, the
+    grapple tilted and the claws stopped half shut on top: seven grabs, 58 s. Now a log
+    with nothing within that reach of its middle is fetched first; with every log
+    crowded, still the nearest; and a cycle whose operator works the claws (guidance,
+    blending, …) keeps the nearest, the log the operator goes to."""
+    import math
+
+    from atvs_study.goal import TaskGoal
+    from atvs_study.tasks.cycle import TaskConfig, WorkCycle
+
+    system = make_system("forwarder830-v1")
+    scene = system.scene()
+    assert scene.log_length[2:] == (4.0, 3.3)  # the demo's logs 2 and 3
+    obs = system.read()
+
+    def level(yaw: float) -> list[float]:
+        return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+    # the trial's layout at its start (positions, yaws off its first sample)
+    pos = np.array(
+        [[3.80, -5.61, 0.14], [-1.21, -5.88, 0.12], [-3.77, -4.91, 0.16], [-2.22, -3.84, 0.13]]
+    )
+    view = dataclasses.replace(
+        obs,
+        log_pos=pos,
+        log_quat=np.array([level(0.0), level(0.0), level(0.2325), level(0.2111)]),
+        held=(),
+        tip=np.array([0.0, 5.25, 3.8]),
+    )
+    goal = TaskGoal(source="ground", target="bunk")
+
+    def chosen(**config) -> int:
+        cycle = WorkCycle(system.spec, scene, goal, TaskConfig(**config))
+        return cycle._choose_log(view)
+
+    nearest = 3
+    assert min(range(4), key=lambda i: np.linalg.norm(pos[i] - view.tip)) == nearest
+    assert chosen(automate_grip=True, clear_grip=False) == nearest  # cycle_version 7
+    assert chosen(automate_grip=True) == 1  # the nearest log with its middle clear
+    assert chosen(automate_grip=False) == nearest
+    # every log crowded (a grapple reaching 2 m): the nearest again
+    assert chosen(automate_grip=True, grapple_radius=2.0) == nearest
+
+
 def test_the_cycle_counts_a_delivery_as_the_trial_monitor_does():
     # the monitor counts a log whose centre lies inside the target; a log 1 cm above store
     # B (on a pole top) is not delivered for either, so the cycle fetches it again. The
@@ -389,9 +436,9 @@ def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
     assert r["lowest"] >= r["start_low"] - 0.02  # never lower than off the ground
 
 
-@pytest.mark.parametrize("version", [6, 7, 8])
+@pytest.mark.parametrize("version", [6, 7, 9])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(version):
-    """cycle_version 6, 7 and 8 (the tip following the swing while lowering, from 8
+    """cycle_version 6, 7 and 9 (the tip following the swing while lowering, from 9
     about the load's resting angle): the log
     planned at its yaw and turned to it; the executed log (the recorded pose, not the
     plan) stays the clearance from the stakes, the gate, the
@@ -402,7 +449,7 @@ def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(vers
     )
 
 
-@pytest.mark.parametrize("version", [6, 7, 8])
+@pytest.mark.parametrize("version", [6, 7, 9])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive(version):
     """… and on the hydraulic drive, whose grapple swings 4-5° while the log is lowered
     into the bunk: with the place's end margin only (0.3 m to the axis's end) the log's
