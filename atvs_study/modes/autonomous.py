@@ -11,7 +11,7 @@ sticks are ignored; the operator can only ``start``, ``interrupt`` and resume wi
 the machine holds still.
 
 ``cycle_version`` (every automated mode; issue 24, "automation worth comparing
-against") is 7 by default. Version 2: a leg lifts off vertically only with a log held or the open
+against") is 8 by default. Version 2: a leg lifts off vertically only with a log held or the open
 claws within the planner's approach height of what lies below them — the first leg of a
 trial starts with the grapple hanging in the air, and its vertical half metre was a
 corner the jerk-limited timing stopped for (0.66 s of the forwarder's cycle) — and the
@@ -59,8 +59,18 @@ before it (the tip's horizontal braking ends within a fraction of a swing period
 to itself the release caught it at whatever phase the stop came to (direct motors,
 version 6: 1.58° at the release, 2.0° over its last second; version 7: 0.26° and 0.39°;
 hydraulic: 0.60° and 3.3° against 1.81° and 1.94°: there the grapple leans, the log
-gripped 5.8 cm off its middle, which no motion of the tip takes away; the damping, which
-acts on the offset, chases the lean and sets the log down 3 cm further from the gate).
+gripped 5.8 cm off its middle; the damping, which acts on the offset from plumb, chases
+the lean and holds the tip 3.4 cm short of the place point). Version 8: grabbing by
+itself, the automation fetches a log with no other log within the open grapple's reach
+of its middle before a crowded one (`WorkCycle._choose_log`; demo S04 trial 18: eleven
+grabs on a log with a neighbour's end 0.52 m beside its middle, 87.8 s; re-simulated
+with 8, 31.3 s); the bench's cycles are 7's. Version 9 (opt-in: 0.02-0.03 s slower)
+damps the swing about the angle the load rests at, estimated from the grapple's own
+motion (`WorkCycle._track_grapple`): the lean is ≈ 2.5 cm (1.1°), and the grapple 4.4 cm
+off plumb at 7's release was swinging back from past it, not holding still; with 9 the
+hydraulic tip ends 0.7 cm from the place point and the release catches 1.21° (7: 1.81°),
+direct motors 0.22° (0.26°). The log's middle is set down by the grip, which the aim does
+not count: 3.3 cm toward the gate with 9 (1.7 cm away from it with 7, by the chase).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.

@@ -206,8 +206,8 @@ def test_grabbing_by_itself_the_automation_fetches_a_log_its_claws_can_close_on(
     assert chosen(automate_grip=True, clear_grip=False) == nearest  # cycle_version 7
     assert chosen(automate_grip=True) == 1  # the nearest log with its middle clear
     assert chosen(automate_grip=False) == nearest
-    # every log crowded (a grapple reaching 2 m): the nearest again
-    assert chosen(automate_grip=True, grapple_radius=2.0) == nearest
+    # every log crowded (a grapple reaching 6 m): the nearest again
+    assert chosen(automate_grip=True, grapple_radius=6.0) == nearest
 
 
 def test_the_cycle_counts_a_delivery_as_the_trial_monitor_does():
