@@ -141,6 +141,7 @@ class PickAndPlace:
         self._zero3 = np.zeros(3)
         self._unheld = 0.0  # how long the chosen log has been out of view.held
         self._closing = 0.0  # closing rate of the last `_go` command (`Decision.closing`)
+        self._free_xy = False  # the last decision held the horizontal to rise first
         self._place_cache: dict[int, np.ndarray] = {}
         self._held_for = 0.0  # how long it has been held while gripping
         self._opened_for = 0.0  # how long the claws have been seen opening (releasing)
@@ -258,6 +259,7 @@ class PickAndPlace:
             carry = self._carry_z(view)
             if view.grapple_pos[2] < carry - self.config.tolerance_z:
                 error[:2] = 0.0
+                self._free_xy = True
             error[2] = carry - view.grapple_pos[2]
         if frame is None:
             v = drive_toward(error, self.params, self.layout, **kw)
@@ -349,8 +351,11 @@ class PickAndPlace:
     # -- the decision ------------------------------------------------------------------
     def decide(self, p: Percept) -> Decision:
         self._closing = 0.0  # set by `_go` when the decision drives toward a point
+        self._free_xy = False  # set by `_go` when it holds the horizontal to rise first
         d = self._decide(p)
-        return replace(d, closing=self._closing) if self._closing > 0 else d
+        if self._closing > 0:
+            d = replace(d, closing=self._closing)
+        return replace(d, free_xy=True) if self._free_xy else d
 
     def _decide(self, p: Percept) -> Decision:
         self._since += p.dt

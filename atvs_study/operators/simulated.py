@@ -338,6 +338,14 @@ class SimulatedOperator(Operator):
         automation is seen to give, capped at the operator's preferred speed."""
         automation = self._seen_vel - self._seen_own
         v = (d.v_tip - automation) * self.share
+        if d.free_xy:
+            # its plan holds the horizontal only to rise before going across (the
+            # straight way is blocked): the automation's motion across is not against
+            # its intent, so it neither pushes nor holds there. Read as an intent to
+            # stand still, it braked the automation's climbing swing by its share for
+            # most of the forwarder's carry (the co-driven modes 2-7 s slower across
+            # than manual, issue 15); a real obstacle ahead is the hazard watch's
+            v[0] = v[1] = 0.0
         cap = self.params.speed * self.layout.tip_speed
         n = norm3(v)
         if n > cap:

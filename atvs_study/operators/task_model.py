@@ -42,6 +42,11 @@ class Decision:
     # motion closes the gap (its internal model of the closed loop, which shapes the
     # submovement between two looks; 0: hold it, `SimulatedOperator`)
     closing: float = 0.0
+    # the horizontal part of ``v_tip`` is held at zero only to sequence the plan's own
+    # moves (up to carrying height before going across), not because the crane should
+    # stand still there: a co-driver then leaves the horizontal motion to the automation
+    # instead of pushing against it (`SimulatedOperator._co_drive`)
+    free_xy: bool = False
 
     @staticmethod
     def idle(phase: str = "") -> Decision:

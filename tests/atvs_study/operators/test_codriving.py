@@ -228,6 +228,33 @@ def test_the_co_driver_eases_off_when_the_crane_already_goes_its_way():
     assert _settled_stick(0.3, 0.7, 0.4) < -0.1  # and holds back when it runs ahead
 
 
+class _RisesFirst:
+    """A plan that goes up before going across: it holds the horizontal at zero only to
+    sequence its own moves (`Decision.free_xy`, as `PickAndPlace` rising first)."""
+
+    def decide(self, p: Percept) -> Decision:
+        return Decision(
+            v_tip=np.array([0.0, 0.0, 0.4]), phase="transport", moving=True, free_xy=True
+        )
+
+
+def test_a_co_driver_rising_first_does_not_brake_the_automations_swing():
+    # the automation carries the load across at 0.5 m/s while the operator's plan would
+    # first rise: its stick stays off the horizontal axes, where a plan that wants the
+    # crane to stand still (no free_xy; before the flag, rising first was read so) holds
+    # it back: right_x −0.50, share·0.5/(1 − share) after the efference copy's wind-up
+    params = OperatorParams(reliance=0.5, noise=0.0, tremor=0.0, dead_zone=0.0)
+    op = SimulatedOperator(_RisesFirst(), params, LAYOUT, np.random.default_rng(0))
+    op.role, op.share, op.press_start = OperatorRole.SHARE, 0.5, True
+    x = 0.0
+    for k in range(600):
+        t = k * 0.01
+        inp = op.act(_view(t, x), np.zeros((2, 2)), t)
+        x += 0.01 * 0.5
+    assert abs(inp.axis("right_x")) < 0.01 and abs(inp.axis("left_y")) < 0.01
+    assert _settled_sticks(0.5, 0.5, [0.0, 0.0, 0.4])[0] == pytest.approx(-0.5, abs=0.01)
+
+
 def test_a_compliant_hand_lets_the_cue_into_its_plan():
     from atvs_study.operators.task_model import GoToPoint
 
