@@ -259,6 +259,16 @@ class SimulatedOperator(Operator):
         net = norm3(track[-1][1] - tip0)
         return net < STALEMATE_RATIO * gross
 
+    def _no_progress(self, now: float) -> bool:
+        """Over the stalemate window the tip has got less than `STILL_SPEED` of net way
+        per second: whatever moves it is not getting anywhere (the stall rule's speed,
+        judged on the displacement, which a crane hunting in place does not build up)."""
+        window = STALEMATE_WINDOW * self.params.stall_time
+        track = self._track
+        if not track or now - track[0][0] < window - 1e-9:
+            return False
+        return norm3(track[-1][1] - track[0][1]) < STILL_SPEED * window
+
     def _collision_ahead(self, view: Observation, ahead: np.ndarray) -> str | None:
         """The first obstacle the grapple or a held log's centre or ends would enter
         within the anticipation time (it is not in it now), or None."""
@@ -370,6 +380,8 @@ class SimulatedOperator(Operator):
                     self._intervening = hazard
                     self._hazard_clear = 0.0
                     self._yield_phase = d.phase
+                    if hazard.kind == "stalemate":
+                        self._track.clear()  # the automation's progress is judged afresh
                     self.interventions.append((t, hazard))
         else:
             self._hazard_clear = 0.0 if hazard is not None else self._hazard_clear + p.dt
@@ -384,6 +396,14 @@ class SimulatedOperator(Operator):
                 # stall rule takes over)
                 other = hazard is not None and hazard.kind != "stalemate"
                 over = d.phase != self._yield_phase or other
+                if not over and d.moving and self._no_progress(p.view.t):
+                    # the automation it gave the leg to gets nowhere either (it hovers,
+                    # hunting a few cm, neither still nor moving on): take the leg over
+                    # as from a stall. Waiting on, it left a replanning load hovering
+                    # over the bunk until the trial timed out (issue 15)
+                    self._intervening = Hazard(kind="stall", detail=d.phase)
+                    self.interventions.append((t, self._intervening))
+                    self._track.clear()
             else:
                 # a brake-and-lift until the hazard has been gone 0.5 s
                 over = self._hazard_clear >= 0.5

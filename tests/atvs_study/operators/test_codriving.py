@@ -303,17 +303,34 @@ def test_a_co_driver_gives_way_when_the_crane_hunts_in_place():
     # (0.2 m/s on average, but no net progress); after the stalemate window (2 × the
     # stall time) and a choice reaction time the co-driver takes its hands off
     op, sticks = _co_driver_on(lambda t: 0.1 * np.sin(np.pi * t))
-    assert [h.kind for _, h in op.interventions] == ["stalemate"]
+    assert [h.kind for _, h in op.interventions][:1] == ["stalemate"]
     t0 = op.interventions[0][0]
     window = 2.0 * op.params.stall_time
     assert window <= t0 <= window + op.params.delay + 1.0
-    assert max(abs(s) for s in sticks[round((t0 + 1.0) * 100) :]) < 0.01  # hands off
+    assert max(abs(s) for s in sticks[round((t0 + 1.0) * 100) : round((t0 + window) * 100)]) < 0.01
     # a crane that makes headway, even slowly, is no stalemate: the co-driver keeps on
     op, sticks = _co_driver_on(lambda t: 0.05 * t)
     assert not op.interventions and abs(sticks[-1]) > 0.1
     # and one standing still is the stall rule's (it takes the leg over)
     op, _ = _co_driver_on(lambda t: 0.0)
     assert [h.kind for _, h in op.interventions] == ["stall"]
+
+
+def test_a_co_driver_takes_the_leg_over_when_the_crane_it_gave_way_to_gets_nowhere():
+    # the crane hunts on about one spot after the co-driver gave way (the automation it
+    # left the leg to hovers: a replanning load over the bunk did for 150 s, issue 15):
+    # a stalemate window later it takes the leg over as from a stall and drives again
+    # (before: it kept its hands off to the end)
+    op, sticks = _co_driver_on(lambda t: 0.1 * np.sin(np.pi * t), seconds=10.0)
+    kinds = [h.kind for _, h in op.interventions]
+    assert kinds == ["stalemate", "stall"]
+    (t0, _), (t1, _) = op.interventions
+    window = 2.0 * op.params.stall_time
+    assert window - 0.1 <= t1 - t0 <= window + 0.2
+    assert max(abs(s) for s in sticks[round((t1 + 0.5) * 100) :]) > 0.1  # it drives
+    # an automation that gets on with the leg after the give-way is left to it
+    op, _ = _co_driver_on(lambda t: 0.1 * np.sin(np.pi * t) if t < 3.0 else 0.5 * (t - 3.0))
+    assert [h.kind for _, h in op.interventions] == ["stalemate"]
 
 
 class _Releases:
