@@ -228,6 +228,33 @@ def test_the_co_driver_eases_off_when_the_crane_already_goes_its_way():
     assert _settled_stick(0.3, 0.7, 0.4) < -0.1  # and holds back when it runs ahead
 
 
+class _RisesFirst:
+    """A plan that goes up before going across: it holds the horizontal at zero only to
+    sequence its own moves (`Decision.free_xy`, as `PickAndPlace` rising first)."""
+
+    def decide(self, p: Percept) -> Decision:
+        return Decision(
+            v_tip=np.array([0.0, 0.0, 0.4]), phase="transport", moving=True, free_xy=True
+        )
+
+
+def test_a_co_driver_rising_first_does_not_brake_the_automations_swing():
+    # the automation carries the load across at 0.5 m/s while the operator's plan would
+    # first rise: its stick stays off the horizontal axes, where a plan that wants the
+    # crane to stand still (no free_xy; before the flag, rising first was read so) holds
+    # it back: right_x −0.50, share·0.5/(1 − share) after the efference copy's wind-up
+    params = OperatorParams(reliance=0.5, noise=0.0, tremor=0.0, dead_zone=0.0)
+    op = SimulatedOperator(_RisesFirst(), params, LAYOUT, np.random.default_rng(0))
+    op.role, op.share, op.press_start = OperatorRole.SHARE, 0.5, True
+    x = 0.0
+    for k in range(600):
+        t = k * 0.01
+        inp = op.act(_view(t, x), np.zeros((2, 2)), t)
+        x += 0.01 * 0.5
+    assert abs(inp.axis("right_x")) < 0.01 and abs(inp.axis("left_y")) < 0.01
+    assert _settled_sticks(0.5, 0.5, [0.0, 0.0, 0.4])[0] == pytest.approx(-0.5, abs=0.01)
+
+
 def test_a_compliant_hand_lets_the_cue_into_its_plan():
     from atvs_study.operators.task_model import GoToPoint
 
@@ -276,17 +303,34 @@ def test_a_co_driver_gives_way_when_the_crane_hunts_in_place():
     # (0.2 m/s on average, but no net progress); after the stalemate window (2 × the
     # stall time) and a choice reaction time the co-driver takes its hands off
     op, sticks = _co_driver_on(lambda t: 0.1 * np.sin(np.pi * t))
-    assert [h.kind for _, h in op.interventions] == ["stalemate"]
+    assert [h.kind for _, h in op.interventions][:1] == ["stalemate"]
     t0 = op.interventions[0][0]
     window = 2.0 * op.params.stall_time
     assert window <= t0 <= window + op.params.delay + 1.0
-    assert max(abs(s) for s in sticks[round((t0 + 1.0) * 100) :]) < 0.01  # hands off
+    assert max(abs(s) for s in sticks[round((t0 + 1.0) * 100) : round((t0 + window) * 100)]) < 0.01
     # a crane that makes headway, even slowly, is no stalemate: the co-driver keeps on
     op, sticks = _co_driver_on(lambda t: 0.05 * t)
     assert not op.interventions and abs(sticks[-1]) > 0.1
     # and one standing still is the stall rule's (it takes the leg over)
     op, _ = _co_driver_on(lambda t: 0.0)
     assert [h.kind for _, h in op.interventions] == ["stall"]
+
+
+def test_a_co_driver_takes_the_leg_over_when_the_crane_it_gave_way_to_gets_nowhere():
+    # the crane hunts on about one spot after the co-driver gave way (the automation it
+    # left the leg to hovers: a replanning load over the bunk did for 150 s, issue 15):
+    # a stalemate window later it takes the leg over as from a stall and drives again
+    # (before: it kept its hands off to the end)
+    op, sticks = _co_driver_on(lambda t: 0.1 * np.sin(np.pi * t), seconds=10.0)
+    kinds = [h.kind for _, h in op.interventions]
+    assert kinds == ["stalemate", "stall"]
+    (t0, _), (t1, _) = op.interventions
+    window = 2.0 * op.params.stall_time
+    assert window - 0.1 <= t1 - t0 <= window + 0.2
+    assert max(abs(s) for s in sticks[round((t1 + 0.5) * 100) :]) > 0.1  # it drives
+    # an automation that gets on with the leg after the give-way is left to it
+    op, _ = _co_driver_on(lambda t: 0.1 * np.sin(np.pi * t) if t < 3.0 else 0.5 * (t - 3.0))
+    assert [h.kind for _, h in op.interventions] == ["stalemate"]
 
 
 class _Releases:
