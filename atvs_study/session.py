@@ -678,14 +678,17 @@ def session_system_options(path: Path) -> dict[str, Any] | None:
     options = recorded_system_options(manifest)
     import sims
 
+    system = str(manifest.get("system", ""))
     try:  # read back, so checked like input: a damaged entry must not reach sims.make
-        if any(k not in ("actuators", "joints") for k in options):
+        # the options every machine takes and those its registry entry records
+        # (`sims.current_options`: the forwarder's held_sensor, the loader's open_claws)
+        known = {"actuators", "joints", *sims.current_options(system)}
+        unknown = [k for k in options if k not in known]
+        if unknown:
             raise sims.OptionError(
-                next(k for k in options if k not in ("actuators", "joints")),
-                "is not a system option",
-                "restore session.json from a backup",
+                unknown[0], "is not a system option", "restore session.json from a backup"
             )
-        sims.check_options(str(manifest.get("system", "")), options)
+        sims.check_options(system, options)
     except sims.OptionError as exc:
         raise UserError(
             str(path / SESSION_FILE),

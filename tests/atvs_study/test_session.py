@@ -264,3 +264,34 @@ def test_tlx_is_written_once(tmp_path, protocol):
     store.write_tlx(1, "manual", {**scales, "mental": 90}, 40.0)
     data = json.loads(Path(store.tlx_path(1)).read_text())
     assert data["scales"]["mental"] == 30 and data["raw_tlx"] == 30.0 and data["schema"] == 1
+
+
+@pytest.mark.parametrize(
+    "system, options",
+    [
+        ("loader2d-v1", {"actuators": "direct", "open_claws": "drop"}),
+        (
+            "forwarder830-v1",
+            {
+                "actuators": "hydraulic",
+                "held_sensor": "period",
+                "hydraulic_tuning": "simc",
+                "coupled_claw_damping": "zeroed",
+            },
+        ),
+    ],
+)
+def test_a_session_resumes_with_the_options_its_machine_records(tmp_path, system, options):
+    """The options a protocol records today (`sims.current_options`) read back from a
+    session.json; a key no machine takes is refused with one line naming it."""
+    import sims
+    from atvs_study.session import session_system_options
+
+    assert set(options) == {"actuators", *sims.current_options(system)}
+    manifest = {"system": system, "system_options": options}
+    (tmp_path / "session.json").write_text(json.dumps(manifest))
+    assert session_system_options(tmp_path) == options
+    manifest["system_options"] = {**options, "wheels": "square"}
+    (tmp_path / "session.json").write_text(json.dumps(manifest))
+    with pytest.raises(UserError, match=r"system_options\.wheels: is not a system option"):
+        session_system_options(tmp_path)
