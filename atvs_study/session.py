@@ -680,9 +680,9 @@ def session_system_options(path: Path) -> dict[str, Any] | None:
 
     system = str(manifest.get("system", ""))
     try:  # read back, so checked like input: a damaged entry must not reach sims.make
-        # the options every machine takes and those its registry entry records
-        # (`sims.current_options`: the forwarder's held_sensor, the loader's open_claws)
-        known = {"actuators", "joints", *sims.current_options(system)}
+        # the actuation options and those the machine's registry entry records (the
+        # forwarder's held_sensor, the loader's open_claws)
+        known = sims.option_names(system)
         unknown = [k for k in options if k not in known]
         if unknown:
             raise sims.OptionError(

@@ -123,6 +123,16 @@ def current_options(name: str) -> dict[str, str]:
     return {key: value for key, (value, _) in _entry(name).current.items()}
 
 
+# the actuation options every machine's `make` takes (`sims.actuation`)
+ACTUATION_OPTIONS = ("actuators", "joints")
+
+
+def option_names(name: str) -> frozenset[str]:
+    """Every option system ``name`` is built with: the actuation ones and those its entry
+    records (`current_options`) — what a record of its options may hold."""
+    return frozenset((*ACTUATION_OPTIONS, *_entry(name).current))
+
+
 def check_options(name: str, options: Mapping[str, Any]) -> None:
     """Raise `sims.actuation.OptionError` if ``options`` cannot build system ``name``
     (unknown actuators, a joint the machine lacks, a value out of range). A system
@@ -159,7 +169,7 @@ def make(name: str, **kwargs: object) -> System:
     entry = _entry(name)
     if not entry.takes_options:
         check_options(name, kwargs)
-        kwargs = {k: v for k, v in kwargs.items() if k not in ("actuators", "joints")}
+        kwargs = {k: v for k, v in kwargs.items() if k not in ACTUATION_OPTIONS}
     return _resolve(entry.target)(**kwargs)
 
 
@@ -171,5 +181,6 @@ __all__ = [
     "default_actuators",
     "make",
     "names",
+    "option_names",
     "register",
 ]

@@ -29,7 +29,7 @@ from atvs_study.control import jit
 from atvs_study.control.tip import TipKinematics, make_kinematics
 from atvs_study.control.trajectory import clamp
 from atvs_study.goal import TaskGoal
-from atvs_study.modes.base import Automation, CraneJoints, Mode
+from atvs_study.modes.base import AUTOMATION, Automation, CraneJoints, Mode
 from atvs_study.modes.params import ParamValue
 from atvs_study.modes.registry import entry, resolve
 from atvs_study.modes.stick_layout import StickLayout
@@ -181,6 +181,11 @@ def brief_for(
     )
 
 
+# a mode without the automation's parameters (manual) runs the default cycle, read from
+# the parameter's one home rather than written again here
+_DEFAULT_CYCLE = next(int(p.default) for p in AUTOMATION if p.name == "cycle_version")
+
+
 def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     """``config`` as the work cycle ran with ``cycle_version = version`` (`modes.base`).
     Before 9 the swing of a log lowered into place was damped about plumb, not the
@@ -248,7 +253,7 @@ def make_arbiter(
         tip_speed=float(resolved.get("speed", defaults.tip_speed)),
         tip_accel=float(resolved.get("accel", defaults.tip_accel)),
     )
-    config = _cycle_version(config, int(resolved.get("cycle_version", 8)))
+    config = _cycle_version(config, int(resolved.get("cycle_version", _DEFAULT_CYCLE)))
     task = WorkCycle(system.spec, scene, goal, config, kin)
     return SharedControl(
         mode_name=mode,
