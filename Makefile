@@ -33,7 +33,7 @@ demo: $(STAMP)
 	  --seed 1 --out $(DEMO_OUT) --resume
 	$(BIN)/atvs dry-run protocols/pilot-forwarder.toml --participants $(DEMO_N) --jobs 2 \
 	  --seed 1 --out $(DEMO_OUT) --resume
-	$(BIN)/atvs analyze $(DEMO_OUT) --report $(DEMO_REPORT) --check-error-rates 100
+	$(BIN)/atvs analyze $(DEMO_OUT) --report $(DEMO_REPORT) --check-error-rates 100 --jobs 2
 
 test: $(STAMP) sysdeps lint
 	$(BIN)/pytest

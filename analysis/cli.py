@@ -57,6 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
         f"{DEFAULT_SIMULATIONS}) with no effect and at the observed effect, and report the "
         "primary tests' false-positive rate and power",
     )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="worker processes for --check-error-rates (default 1; the rates do not depend on it)",
+    )
     return p
 
 
@@ -97,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
         return print_plan(data_dir, args.protocol)
     if args.check_error_rates < 0:
         return _fail(f"--check-error-rates {args.check_error_rates}: must be a positive count")
+    if args.jobs < 1:
+        return _fail(f"--jobs {args.jobs}: must be at least 1")
     for xdf in args.xdf:
         if not xdf.is_file():
             return _fail(f"--xdf {xdf}: no such file; give a LabRecorder .xdf file")
@@ -124,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
             protocol=args.protocol,
             error_rate_sims=args.check_error_rates,
             xdf=tuple(args.xdf),
+            jobs=args.jobs,
         )
     except DataError as exc:
         return _fail(str(exc))

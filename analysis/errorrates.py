@@ -16,8 +16,10 @@ analyses the real data, and Holm runs over the metric's own contrasts.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import pandas as pd
@@ -118,14 +120,17 @@ def simulate_error_rates(
     n: int = DEFAULT_SIMULATIONS,
     seed: int = 0,
     progress: bool = False,
+    jobs: int = 1,
 ) -> ErrorRates:
     """False-positive rate and power of one metric's primary tests (see module doc).
 
-    Nine parameters on purpose: the metric's table, its model and its contrasts are what
+    Ten parameters on purpose: the metric's table, its model and its contrasts are what
     one check needs (all from ``analysis.stats.compare_modes``), the rest are options.
 
     ``data`` is the metric's long table (``analysis.stats.analysis_values``) and ``fit``
-    the model fitted to it.
+    the model fitted to it. Every study is drawn first, in one sequence from the seeded
+    generator, and then analysed in ``jobs`` processes, so the rates do not depend on
+    ``jobs``.
     """
     rng = np.random.default_rng([seed, *metric.name.encode()])
     gaussian = metric.kind in ("continuous", "time") and "Intercept" in fit.baseline
@@ -133,23 +138,20 @@ def simulate_error_rates(
         data = data.assign(fitted_fixed=fixed_part(data, fit))
         reference = fit.mode_estimates.set_index("mode")["estimate"]
         effects = {m: float(reference[m] - reference[modes[0]]) for m in modes}
-    null_hits, family_hits, power_hits = [], [], []
-    iterator = range(n)
-    if progress:
-        from tqdm import tqdm
-
-        iterator = tqdm(iterator, desc=f"error rates {metric.name}", unit="study", leave=False)
-    for _ in iterator:
-        null = (
+    studies = []  # the no-effect study, then (gaussian) the one at the observed effects
+    for _ in range(n):
+        studies.append(
             data.assign(y=gaussian_draw(data, fit, {}, rng)) if gaussian else _permuted(data, rng)
         )
-        p = primary_pvalues(metric.kind, null, modes, pairs, plan.alpha)
-        null_hits.append(p < plan.alpha)
-        family_hits.append(bool(np.nanmin(holm(p, plan.alpha), initial=1.0) < plan.alpha))
         if gaussian:
-            alt = data.assign(y=gaussian_draw(data, fit, effects, rng))
-            pa = primary_pvalues(metric.kind, alt, modes, pairs, plan.alpha)
-            power_hits.append(holm(pa, plan.alpha) < plan.alpha)
+            studies.append(data.assign(y=gaussian_draw(data, fit, effects, rng)))
+    analyse = partial(primary_pvalues, metric.kind, modes=modes, pairs=pairs, alpha=plan.alpha)
+    pvalues = _map(analyse, studies, jobs, f"error rates {metric.name}" if progress else None)
+    nulls = pvalues[:: 2 if gaussian else 1]
+    alts = pvalues[1::2] if gaussian else []
+    null_hits = [p < plan.alpha for p in nulls]
+    family_hits = [bool(np.nanmin(holm(p, plan.alpha), initial=1.0) < plan.alpha) for p in nulls]
+    power_hits = [holm(p, plan.alpha) < plan.alpha for p in alts]
     power = (
         {
             f"{b} − {a}": float(r)
@@ -169,3 +171,34 @@ def simulate_error_rates(
         familywise=float(np.mean(family_hits)),
         power=power,
     )
+
+
+def _map(
+    analyse: Callable[[pd.DataFrame], np.ndarray],
+    studies: list[pd.DataFrame],
+    jobs: int,
+    label: str | None,
+) -> list[np.ndarray]:
+    """``analyse`` of every study in order, in ``jobs`` processes, with a progress bar
+    when ``label`` is given."""
+    bar = None
+    if label:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(studies), desc=label, unit="fit", leave=False)
+    out = []
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            chunk = max(1, len(studies) // (4 * jobs))
+            for p in pool.map(analyse, studies, chunksize=chunk):
+                out.append(p)
+                if bar:
+                    bar.update()
+    else:
+        for study in studies:
+            out.append(analyse(study))
+            if bar:
+                bar.update()
+    if bar:
+        bar.close()
+    return out

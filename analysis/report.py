@@ -103,6 +103,7 @@ def analyse(
     protocol: Path | None = None,
     error_rate_sims: int = 0,
     progress: bool = False,
+    jobs: int = 1,
 ) -> list[StudyResults]:
     """Statistics and figures per study found in ``data`` (the keyword options are those
     of ``atvs analyze``)."""
@@ -132,7 +133,7 @@ def analyse(
                     rates.append(
                         simulate_error_rates(
                             cmp.data, cmp.metric, cmp.modes, cmp.pairs, plan, cmp.fit,
-                            n=error_rate_sims, seed=seed, progress=progress,
+                            n=error_rate_sims, seed=seed, progress=progress, jobs=jobs,
                         )
                     )  # fmt: skip
         figures = _figures(study, table, tt, comparisons, tlx_table, out_dir, modes)
@@ -211,9 +212,11 @@ def make_report(
     protocol: Path | None = None,
     error_rate_sims: int = 0,
     xdf: tuple[Path, ...] = (),
+    jobs: int = 1,
 ) -> Path:
     """Read ``data_dir``, analyse it and write the report; returns ``index.html``'s path.
-    ``xdf`` files are imported with the sessions' own (`analysis.load.load_study`).
+    ``xdf`` files are imported with the sessions' own (`analysis.load.load_study`);
+    ``jobs`` processes analyse the simulated studies of ``error_rate_sims``.
 
     Raises ``analysis.load.DataError`` when ``data_dir`` holds no trials or its protocol's
     ``[analysis]`` table is invalid.
@@ -223,7 +226,7 @@ def make_report(
     tt = build_trial_table(data, progress=progress)
     results = analyse(
         data, tt, out, seed=seed, protocol=protocol, error_rate_sims=error_rate_sims,
-        progress=progress,
+        progress=progress, jobs=jobs,
     )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     simulated = is_simulated(tt.table)

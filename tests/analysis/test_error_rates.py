@@ -105,3 +105,16 @@ def test_simulated_error_rates_of_a_null_study_are_near_alpha_and_power_is_high(
     assert rates.power["autonomous − manual"] >= 0.9  # 2 SD planted: found nearly always
     again = simulate_error_rates(data, metric, MODES, PAIRS, PLAN, fit, n=40, seed=1)
     assert again == rates  # seeded
+
+
+@pytest.mark.parametrize("name", ["tip_path_length", "success"])
+def test_error_rates_do_not_depend_on_the_number_of_processes(name: str):
+    # the studies are drawn in one seeded sequence, then fitted in worker processes
+    metric = METRICS[name]
+    data = draw(design(), np.random.default_rng(6), effects={"autonomous": -1.0})
+    if metric.kind == "binary":
+        data = _binary(data, None)
+    fit = fit_model(metric.kind, data, MODES, PAIRS, ALPHA)
+    one = simulate_error_rates(data, metric, MODES, PAIRS, PLAN, fit, n=12, seed=3)
+    two = simulate_error_rates(data, metric, MODES, PAIRS, PLAN, fit, n=12, seed=3, jobs=2)
+    assert two == one

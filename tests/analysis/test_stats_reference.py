@@ -146,3 +146,20 @@ def test_holm_step_down():
     assert_allclose(stats.holm([0.04, 0.01, 0.03]), [0.06, 0.03, 0.06])
     out = stats.holm([0.2, np.nan])
     assert out[0] == pytest.approx(0.2) and np.isnan(out[1])
+
+
+def test_holm_matches_statsmodels_multipletests():
+    # statsmodels' implementation as the reference: ties, values adjusted past 1, NaNs
+    from statsmodels.stats.multitest import multipletests
+
+    rng = np.random.default_rng(7)
+    for m in (1, 2, 3, 6, 15):
+        for _ in range(50):
+            p = rng.uniform(0, 1, m) ** rng.uniform(0.5, 4)
+            p[rng.uniform(size=m) < 0.2] = p[0]  # ties
+            want = multipletests(p, method="holm")[1]
+            assert_allclose(stats.holm(p), want, rtol=0, atol=1e-15)
+            with_nan = np.insert(p, m // 2, np.nan)
+            got = stats.holm(with_nan)
+            assert np.isnan(got[m // 2])
+            assert_allclose(np.delete(got, m // 2), want, rtol=0, atol=1e-15)
