@@ -11,8 +11,8 @@ rotator and claws work) and a recorder hook that keeps every step's tip.
 from the very state the loop was in at that period (restored with ``mj_setState``,
 untimed) with the efforts the loop applied — the same motion, contacts and solver load,
 without any Python per substep. Both are reported per simulated second; their ratio is
-the loop's overhead factor. ``--lean`` runs both on the opt-in cheaper contact model
-(sphere treads, sleeping logs; the sleep state is restored with the rest of the state).
+the loop's overhead factor. ``--lean`` runs both on forwarder830-v2, the cheaper contact
+model (sphere treads, sleeping logs; the sleep state is restored with the rest of the state).
 The measurement is `atvs_study.bench.engine.engine_vs_loop`, which ``atvs bench`` runs per mode.
 """
 
@@ -70,11 +70,14 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds")
     parser.add_argument("--repeat", type=int, default=3, help="best of N runs")
     parser.add_argument("--hydraulic", action="store_true", help="the valve/flow drive")
-    parser.add_argument("--lean", action="store_true", help="the opt-in cheaper contact model")
+    parser.add_argument(
+        "--lean", action="store_true", help="the cheaper contact model, forwarder830-v2"
+    )
     args = parser.parse_args()
 
     system = sims.make(
-        "forwarder830-v1", actuators="hydraulic" if args.hydraulic else "direct", lean=args.lean
+        "forwarder830-v2" if args.lean else "forwarder830-v1",
+        actuators="hydraulic" if args.hydraulic else "direct",
     )
     m = system.model  # type: ignore[attr-defined]
     r = engine_vs_loop(system, circle_trial, seconds=args.seconds, repeat=args.repeat)

@@ -30,14 +30,31 @@ class _Entry:
     ``current`` holds options a protocol's machine is built with today that a record may
     lack: option → (today's value, the accepted values). The factory's own default is
     what the records without the option ran, so a re-simulation of one builds that; a
-    protocol writes today's value into every new record (`current_options`)."""
+    protocol writes today's value into every new record (`current_options`).
+
+    ``fixed`` holds the factory keywords that make this version this version (the
+    forwarder's contact model): `make` always passes them and refuses a caller's other
+    value, so a name builds one machine only."""
 
     target: str | Callable[..., System]
     default_actuators: str = RECORDED_DEFAULT
     spec: str | Callable[..., SystemSpec] | None = None
     takes_options: bool = True
     current: Mapping[str, tuple[str, tuple[str, ...]]] = field(default_factory=dict)
+    fixed: Mapping[str, object] = field(default_factory=dict)
 
+
+# The forwarder's options a record may lack. Its held-log sensor counts the claw contacts
+# of every substep since "period" (`sims.forwarder.system.HELD_SENSORS`), its hydraulic PI
+# gains follow each joint's valve since "simc" (`sims.forwarder.spec.TUNINGS`), its
+# hydraulic drive takes the joint damping off the right claw too since "zeroed" (the
+# cylinder moves both claws, `sims.forwarder.system.COUPLED_CLAW_DAMPINGS`); records
+# without them ran "instant", "crossover" and "kept".
+_FORWARDER_CURRENT: Mapping[str, tuple[str, tuple[str, ...]]] = {
+    "held_sensor": ("period", ("instant", "period")),
+    "hydraulic_tuning": ("simc", ("crossover", "simc")),
+    "coupled_claw_damping": ("zeroed", ("kept", "zeroed")),
+}
 
 # name -> entry; imported lazily so `import sims` stays cheap.
 _REGISTRY: dict[str, _Entry] = {
@@ -55,21 +72,24 @@ _REGISTRY: dict[str, _Entry] = {
     ),
     # The Valmet 830's crane is valve-controlled hydraulics; a study of how it feels
     # gets the dead time, spool lag and flow-limited speeds unless it asks otherwise.
-    # Its held-log sensor counts the claw contacts of every substep since "period"
-    # (`sims.forwarder.system.HELD_SENSORS`), its hydraulic PI gains follow each joint's
-    # valve since "simc" (`sims.forwarder.spec.TUNINGS`), its hydraulic drive takes the
-    # joint damping off the right claw too since "zeroed" (the cylinder moves both claws,
-    # `sims.forwarder.system.COUPLED_CLAW_DAMPINGS`); records without them ran "instant",
-    # "crossover" and "kept".
+    # Its wheels touch the ground with their cylinders and every body stays awake.
     "forwarder830-v1": _Entry(
         "sims.forwarder:Forwarder830",
         "hydraulic",
         "sims.forwarder.spec:default_spec",
-        current={
-            "held_sensor": ("period", ("instant", "period")),
-            "hydraulic_tuning": ("simc", ("crossover", "simc")),
-            "coupled_claw_damping": ("zeroed", ("kept", "zeroed")),
-        },
+        current=_FORWARDER_CURRENT,
+        fixed={"lean": False},
+    ),
+    # The same crane, grapple and logs on the lean contact model (`sims.forwarder.model`):
+    # a sphere tread per wheel on the ground, resting logs asleep, rolling friction on
+    # the stakes. Raw physics about a third cheaper (benchmarks/README.md); a different
+    # contact model, so a system of its own, and v1's records still build v1.
+    "forwarder830-v2": _Entry(
+        "sims.forwarder:Forwarder830",
+        "hydraulic",
+        "sims.forwarder.spec:default_spec",
+        current=_FORWARDER_CURRENT,
+        fixed={"lean": True},
     ),
 }
 # The systems this package ships (`register` may add others, e.g. test stand-ins).
@@ -153,7 +173,7 @@ def check_options(name: str, options: Mapping[str, Any]) -> None:
         )
     spec = entry.spec
     if joints and spec is not None:
-        with_overrides(_resolve(spec)(hydraulic=actuators == "hydraulic"), joints)
+        with_overrides(_resolve(spec)(hydraulic=actuators == "hydraulic", **entry.fixed), joints)
     elif joints and actuators != "hydraulic":
         raise OptionError(
             "joints",
@@ -164,13 +184,20 @@ def check_options(name: str, options: Mapping[str, Any]) -> None:
 
 def make(name: str, **kwargs: object) -> System:
     """Build the system registered as ``name`` (e.g. ``"loader2d-v1"``); ``kwargs`` go to
-    its factory (``actuators``, ``joints``, and machine-specific ones such as ``lean``).
+    its factory (``actuators``, ``joints``, and machine-specific ones such as
+    ``held_sensor``) with the entry's ``fixed`` keywords, which a caller cannot change
+    (the forwarder's ``lean`` is its version: ``forwarder830-v2``).
     Without ``actuators`` a shipped machine has the direct motors (`RECORDED_DEFAULT`)."""
     entry = _entry(name)
+    for key, value in entry.fixed.items():
+        if key in kwargs and kwargs[key] != value:
+            raise ValueError(
+                f"{name} is built with {key}={value!r}; another {key} is another system"
+            )
     if not entry.takes_options:
         check_options(name, kwargs)
         kwargs = {k: v for k, v in kwargs.items() if k not in ACTUATION_OPTIONS}
-    return _resolve(entry.target)(**kwargs)
+    return _resolve(entry.target)(**{**kwargs, **entry.fixed})
 
 
 __all__ = [

@@ -1,4 +1,5 @@
-"""The Valmet 830-class forwarder in MuJoCo (thesis §5.2.3, §7.2), ``forwarder830-v1``.
+"""The Valmet 830-class forwarder in MuJoCo (thesis §5.2.3, §7.2): ``forwarder830-v1``,
+and ``forwarder830-v2`` on the lean contact model (`model`, ``Forwarder830(lean=True)``).
 
 `Forwarder830(**kwargs)` implements `sims.base.System` (its MuJoCo ``model`` and ``data``
 through ``engine()``); `ForwarderGeometry` is the one source of the dimensions that the

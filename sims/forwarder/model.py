@@ -17,16 +17,18 @@ Wheels (bit 2 by default) touch ground and logs; the other machine geoms touch g
 and logs; crane links touch logs only (they never rub the machine they are mounted on);
 the claws do not touch each other, so closed claws may cross under a thin log.
 
-``lean=True`` (opt-in, not the shipped files) builds a cheaper variant measured in
-``benchmarks/forwarder_engine_vs_loop.py --lean``: each wheel's cylinder (bit 32)
+``lean=True`` (not the shipped files) builds the system ``forwarder830-v2``, a cheaper
+contact model measured in ``benchmarks/forwarder_engine_vs_loop.py --lean``: each
+wheel's cylinder (bit 32)
 touches only logs and the grapple, and a sphere of the wheel's radius (``tread_*``)
 touches the ground, one contact under the axle instead of the cylinder's two (16 → 8);
 and sleeping is enabled, so a log at rest on the ground leaves the solver until
 something awake touches it (the machine, driven by ``ctrl``, never sleeps). Either
 change alone left a placed log rolling on the bunk 3 s after release, so the lean model
 also gives the stakes rolling friction (`SUPPORT_FRICTION`; ground and bunks have it in
-both); the default keeps the cylinder wheels and no sleeping (see benchmarks/README.md
-for the measurements).
+both); v1 (the default) keeps the cylinder wheels and no sleeping (see
+benchmarks/README.md for the measurements). Bodies, joints, actuators and the crane's,
+grapple's and logs' geoms are the same in both (tests/sims/test_forwarder.py).
 """
 
 from __future__ import annotations

@@ -20,6 +20,11 @@ from sims.forwarder.machine_mjcf import WHEELS, claw_sweep
 from sims.motors import HingeMotorParams, HydraulicParams, LinearMotorParams, simc_pi
 
 NAME = "forwarder830-v1"
+# The lean contact model (`sims.forwarder.model`: sphere treads, sleeping logs, rolling
+# stakes) changes the machine's dynamics, so it is a system of its own: data recorded on
+# v1 re-simulate on v1.
+LEAN_NAME = "forwarder830-v2"
+
 PHYSICS_RATE = 500.0  # Hz; implicitfast is stable here with the damped, armatured joints
 CONTROL_RATE = 100.0
 U_LIMIT = 1.0  # control signals are normalised: ±1 is a full valve / full motor
@@ -31,8 +36,17 @@ TUNINGS = ("crossover", "simc")
 RECORDED_TUNING = "crossover"
 
 
+def system_name(*, lean: bool) -> str:
+    """The registered name of the forwarder on this contact model (`sims._REGISTRY`)."""
+    return LEAN_NAME if lean else NAME
+
+
 def make_spec(
-    g: ForwarderGeometry, *, hydraulic: bool = False, tuning: str = RECORDED_TUNING
+    g: ForwarderGeometry,
+    *,
+    hydraulic: bool = False,
+    tuning: str = RECORDED_TUNING,
+    name: str = NAME,
 ) -> SystemSpec:
     """Joints in the data contract's order: slew boom arm telescope rotator claw steer wheels.
 
@@ -71,7 +85,7 @@ def make_spec(
     ]  # fmt: skip
     joints = [_joint(row, hydraulic, tuning) for row in rows]
     return SystemSpec(
-        name=NAME,
+        name=name,
         joints=tuple(joints),
         structure=SlewingCrane(L1=g.L1, L2=g.L2, L3=g.L3, D1=g.D1, D2=g.D2),
         # the usual Scandinavian two-lever pattern: left x slew, left y main boom, right y
@@ -136,7 +150,7 @@ def _joint(row: tuple, hydraulic: bool, tuning: str) -> JointSpec:
     )
 
 
-def default_spec(*, hydraulic: bool = False) -> SystemSpec:
+def default_spec(*, hydraulic: bool = False, lean: bool = False) -> SystemSpec:
     """The spec of the default geometry (what `Forwarder830()` is built with), without
     building the MuJoCo model: for checking options before a machine is made."""
-    return make_spec(ForwarderGeometry(), hydraulic=hydraulic)
+    return make_spec(ForwarderGeometry(), hydraulic=hydraulic, name=system_name(lean=lean))

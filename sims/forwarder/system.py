@@ -33,7 +33,7 @@ from sims.forwarder.geometry import ForwarderGeometry
 from sims.forwarder.machine_mjcf import ACTUATED
 from sims.forwarder.model import build
 from sims.forwarder.scenario import ForwarderScenario
-from sims.forwarder.spec import RECORDED_TUNING, make_spec
+from sims.forwarder.spec import RECORDED_TUNING, make_spec, system_name
 from sims.motors import (
     HydraulicDrive,
     MotorDrive,
@@ -88,11 +88,11 @@ class Forwarder830:
     drive (``joints`` overriding single joints' values, `sims.actuation.with_overrides`),
     ``"direct"`` (the constructor's default, what every trial recorded before the option
     ran) the motor models of eqs. 5.5/5.6; ``lean=True`` the cheaper contact model
-    (sphere treads, sleeping logs; see model.py); ``held_sensor`` how the held-log sensor
-    reads the claw contacts (`HELD_SENSORS`), ``hydraulic_tuning`` the hydraulic
-    drive's PI gains (`sims.forwarder.spec.TUNINGS`) and ``coupled_claw_damping`` whether
-    the right claw keeps its joint damping under the hydraulic drive
-    (`COUPLED_CLAW_DAMPINGS`). For each the constructor's default is what the trials
+    (sphere treads, sleeping logs; see model.py), the system ``forwarder830-v2``;
+    ``held_sensor`` how the held-log sensor reads the claw contacts (`HELD_SENSORS`),
+    ``hydraulic_tuning`` the hydraulic drive's PI gains (`sims.forwarder.spec.TUNINGS`)
+    and ``coupled_claw_damping`` whether the right claw keeps its joint damping under the
+    hydraulic drive (`COUPLED_CLAW_DAMPINGS`). For each the constructor's default is what the trials
     recorded without the option ran, a protocol's the current one
     (`sims.current_options`)."""
 
@@ -120,9 +120,16 @@ class Forwarder830:
         self._watch_period = held_sensor == "period"
         self.geometry = geometry or ForwarderGeometry()
         self.hydraulic = check_actuators(actuators) == "hydraulic"
-        self.lean = lean  # the cheaper contact model of `sims.forwarder.model` (opt-in)
+        # the cheaper contact model of `sims.forwarder.model`, the system forwarder830-v2:
+        # the spec carries the name the trials record
+        self.lean = lean
         self.hydraulic_tuning = hydraulic_tuning
-        spec = make_spec(self.geometry, hydraulic=self.hydraulic, tuning=hydraulic_tuning)
+        spec = make_spec(
+            self.geometry,
+            hydraulic=self.hydraulic,
+            tuning=hydraulic_tuning,
+            name=system_name(lean=lean),
+        )
         self.spec = with_overrides(spec, joints)
         self.scenario = scenario or ForwarderScenario()
         self._build()

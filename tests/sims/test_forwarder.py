@@ -1,4 +1,8 @@
-"""forwarder830-v1: the model, the System contract, motors, tip control and a full cycle.
+"""forwarder830-v1 (and v2, its lean contact model): the model, the System contract,
+motors, tip control and a full cycle.
+
+Issue 21's condition for v2 is that the crane and log physics do not change for a study:
+the tip-control (IK), grasp-and-bunk-placement and roll-stop tests run unchanged on both.
 
 Everything runs in simulated time through the real PIDs (`velocity_controller`) and
 motor models; nothing here reads a wall clock.
@@ -17,6 +21,7 @@ from atvs_study.control.tip import make_kinematics
 from atvs_study.loop import velocity_controller
 from sims.base import System
 from sims.forwarder import Forwarder830, ForwarderGeometry, ForwarderScenario
+from sims.forwarder.machine_mjcf import WHEELS
 from sims.forwarder.model import DEFAULT_LOGS, MACHINE_FILE, MODEL_DIR, SCENE_FILE, build
 from sims.motors import MotorDrive
 from tests.sims.checker import (
@@ -30,6 +35,8 @@ ACTUATORS = ["direct", "hydraulic"]
 # What a protocol builds the forwarder with today besides (the held sensor, the hydraulic
 # PI tuning); the constructor's defaults are what the trials recorded without them ran.
 TODAY = sims.current_options("forwarder830-v1")
+# The forwarder on its two contact models (`sims.forwarder.model`: v2 is the lean one).
+SYSTEMS = ["forwarder830-v1", "forwarder830-v2"]
 
 
 def make() -> System:
@@ -98,6 +105,41 @@ def test_random_control_60_s_no_warnings_nans_or_blowup() -> None:
 @pytest.mark.parametrize("actuators", ACTUATORS)
 def test_system_checker(actuators) -> None:
     check_system(lambda: sims.make("forwarder830-v1", actuators=actuators, **TODAY))
+
+
+def test_v2_is_v1_with_other_contacts_and_the_same_crane_and_logs() -> None:
+    # issue 21: the cheaper contact model may not change the crane or the logs. Compiled
+    # side by side, every body, joint and actuator is the same; of the geoms only the
+    # wheels' contact bits (the treads take the ground) and the machine's supports'
+    # rolling friction differ, and the treads are the only new ones.
+    a, b = sims.make("forwarder830-v1").model, sims.make("forwarder830-v2").model
+    for field in ("body_mass", "body_inertia", "body_pos", "body_quat", "body_ipos",
+                  "jnt_type", "jnt_range", "jnt_axis", "dof_damping", "dof_armature",
+                  "dof_frictionloss", "actuator_gear", "tendon_num"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    names_a = [a.geom(i).name for i in range(a.ngeom)]
+    names_b = [b.geom(i).name for i in range(b.ngeom)]
+    kept = [j for j, n in enumerate(names_b) if not n.startswith("tread_")]
+    assert {n for n in names_b if n.startswith("tread_")} == {f"tread_{w[6:]}" for w in WHEELS}
+    assert [names_b[j] for j in kept] == names_a  # the rest in the same order
+    fields = ("geom_type", "geom_size", "geom_pos", "geom_quat", "geom_contype",
+              "geom_conaffinity", "geom_condim", "geom_friction", "geom_solref",
+              "geom_solimp", "geom_priority", "geom_bodyid")  # fmt: skip
+    changed = {}
+    for i, (name, j) in enumerate(zip(names_a, kept, strict=True)):
+        diff = {f for f in fields if not np.array_equal(getattr(a, f)[i], getattr(b, f)[j])}
+        if diff:
+            changed[name or f"#{i}"] = diff
+    machine = {n for n, d in changed.items() if d == {"geom_condim", "geom_friction"}}
+    assert {n for n, d in changed.items() if d == {"geom_contype", "geom_conaffinity"}} == set(
+        WHEELS
+    )
+    assert set(changed) == set(WHEELS) | machine
+    # nothing of the crane, the grapple or the logs is among them
+    bodies = {a.body(a.geom_bodyid[names_a.index(n)]).name for n in machine}
+    assert bodies == {"rear_frame", "front_frame"}, bodies
+    assert not a.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+    assert b.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
 
 
 # --- motors -------------------------------------------------------------------------------
@@ -321,10 +363,11 @@ def _half_turn(a: float) -> float:
     return (a + math.pi / 2) % math.pi - math.pi / 2
 
 
+@pytest.mark.parametrize("name", SYSTEMS)
 @pytest.mark.parametrize("actuators", ACTUATORS)
 @pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (0.6, 0.6, -0.3), (0.0, 0.0, 1.0)])
-def test_straight_line_tip_motion(direction, actuators) -> None:
-    s = Forwarder830(actuators=actuators, **TODAY)
+def test_straight_line_tip_motion(direction, actuators, name) -> None:
+    s = sims.make(name, actuators=actuators, **TODAY)
     s.reset(seed=0)
     drv = Driver(s)
     drv.run(1.0)  # hold still first: the PIDs take the load
@@ -365,14 +408,14 @@ def test_grapple_sway_frequency() -> None:
 
 
 @pytest.mark.parametrize(
-    ("lean", "actuators", "options"),
+    ("name", "actuators", "options"),
     [
-        (False, "direct", TODAY),
-        (True, "direct", TODAY),
-        (False, "hydraulic", TODAY),
-        (True, "hydraulic", TODAY),
+        ("forwarder830-v1", "direct", TODAY),
+        ("forwarder830-v2", "direct", TODAY),
+        ("forwarder830-v1", "hydraulic", TODAY),
+        ("forwarder830-v2", "hydraulic", TODAY),
         pytest.param(
-            True,
+            "forwarder830-v2",
             "hydraulic",
             {},
             # What every trial before the current options recorded (and re-simulates on):
@@ -383,10 +426,10 @@ def test_grapple_sway_frequency() -> None:
             marks=pytest.mark.xfail(strict=True, reason="the recorded sensor flickers"),
         ),
     ],
-    ids=["default-direct", "lean-direct", "default-hydraulic", "lean-hydraulic", "recorded"],
+    ids=["v1-direct", "v2-direct", "v1-hydraulic", "v2-hydraulic", "recorded"],
 )
-def test_grasp_lift_slew_release_puts_a_log_on_the_bunk(lean, actuators, options) -> None:
-    s = Forwarder830(lean=lean, actuators=actuators, **options)
+def test_grasp_lift_slew_release_puts_a_log_on_the_bunk(name, actuators, options) -> None:
+    s = sims.make(name, actuators=actuators, **options)
     obs = s.reset(seed=0)
     drv = Driver(s)
     i = int(np.argmin(np.hypot(obs.log_pos[:, 0], obs.log_pos[:, 1])))
@@ -417,11 +460,12 @@ def test_grasp_lift_slew_release_puts_a_log_on_the_bunk(lean, actuators, options
     assert (drv.grasps, drv.releases) == (1, 1)
 
 
-def test_a_log_set_rolling_on_the_ground_comes_to_rest() -> None:
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_a_log_set_rolling_on_the_ground_comes_to_rest(name) -> None:
     # From the dry runs: a log the grapple nudged on the ground rolled on at constant speed
     # (30–114 m, far out of reach) — without rolling friction nothing slows a rolling log.
     # Pushed across its axis at 1 m/s it must stop within a metre or so, as on forest soil.
-    system = Forwarder830()
+    system = sims.make(name)
     system.reset(seed=0)
     m, d = system.model, system.data
     for _ in range(250):  # settle on the ground

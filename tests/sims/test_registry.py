@@ -80,3 +80,28 @@ def test_current_options_are_the_factorys_and_a_record_without_them_gets_its_def
     sims.check_options("forwarder830-v1", {"actuators": "direct", "held_sensor": "period"})
     with pytest.raises(OptionError, match="held_sensor"):
         sims.check_options("forwarder830-v1", {"held_sensor": "often"})
+
+
+@pytest.mark.parametrize("name", sims.SHIPPED)
+def test_every_system_records_the_name_it_is_made_by(name):
+    """A trial records ``system.spec.name`` (`atvs_study.trial_runner`) and a
+    re-simulation makes that name: each name builds the machine that says it, and the
+    spec its options are checked on says it too."""
+    assert sims.make(name).spec.name == name
+    entry = sims._REGISTRY[name]
+    if entry.spec is not None:
+        assert sims._resolve(entry.spec)(hydraulic=False, **entry.fixed).name == name
+
+
+@pytest.mark.parametrize(("name", "lean"), [("forwarder830-v1", False), ("forwarder830-v2", True)])
+def test_a_forwarders_contact_model_is_its_version(name, lean):
+    """v2 is the lean contact model and v1 is not, whatever a caller passes: another
+    contact model is another system (issue 21), so v1's records re-simulate on v1."""
+    system = sims.make(name, actuators="hydraulic", **sims.current_options(name))
+    assert system.lean is lean and system.spec.name == name
+    with pytest.raises(ValueError, match="another system"):
+        sims.make(name, lean=not lean)
+    assert sims.make(name, lean=lean).lean is lean  # its own value is no change
+    # a protocol cannot ask for the other one either: lean is no option of either entry
+    assert "lean" not in sims.option_names(name)
+    assert sims.current_options(name) == sims.current_options("forwarder830-v1")

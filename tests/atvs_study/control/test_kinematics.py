@@ -49,9 +49,10 @@ def test_errata_terms() -> None:
     assert tip_position(q, G)[2] == pytest.approx(h, abs=1e-14)
 
 
-@pytest.fixture(scope="module")
-def forwarder():
-    return sims.make("forwarder830-v1")
+# both contact models: the crane's kinematics are the same machine's (issue 21)
+@pytest.fixture(scope="module", params=["forwarder830-v1", "forwarder830-v2"])
+def forwarder(request):
+    return sims.make(request.param)
 
 
 def test_tip_and_jacobian_match_mujoco(forwarder) -> None:

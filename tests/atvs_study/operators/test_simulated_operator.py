@@ -382,14 +382,17 @@ FORWARDER_GOAL = TaskGoal(source="ground", target="bunk", logs=1)
 FORWARDER_LIMIT = 180.0  # the pilot protocol's time limit
 
 
-def _forwarder_trial(params: OperatorParams, mode: str, seed: int = 1):
-    """One forwarder trial (log from the ground to the bunk): completion time or None, and
-    the operator (its ``tip_path`` lists the tip positions of the trial)."""
+def _forwarder_trial(
+    params: OperatorParams, mode: str, seed: int = 1, name: str = "forwarder830-v1", **options
+):
+    """One forwarder trial (log from the ground to the bunk) on system ``name`` built with
+    ``options``: completion time or None, and the operator (its ``tip_path`` lists the tip
+    positions of the trial)."""
     try:
         import sims
         from atvs_study.modes import make_arbiter
 
-        system = sims.make("forwarder830-v1")
+        system = sims.make(name, **options)
     except (ImportError, KeyError) as exc:
         pytest.skip(f"needs sims forwarder830-v1 and atvs_study.modes: {exc}")
     # the pilot forwarder's pick offset: at 0 the claws dig in and the automated approach
@@ -430,11 +433,20 @@ def test_forwarder_experts_deliver_the_log_faster_and_on_a_shorter_path_than_nov
     assert path_length(expert.tip_path) < 0.95 * path_length(novice.tip_path)
 
 
+# v2 too: with every forwarder built lean (at 6276653) the supervised trial did not
+# finish. The supervisor waited in its descent, the grapple still 0.13 m above the log's
+# axis: it had entered the phase after the automation's descent had ended, and
+# `_stopped_for` counts a stop only after it has seen a move. At f4011dc the same trial
+# delivers at 25.24 s on v1 and 25.44 s on v2.
+@pytest.mark.parametrize("name", ["forwarder830-v1", "forwarder830-v2"])
 @pytest.mark.parametrize("reliance", [0.0, 1.0])
-def test_forwarder_shared_mode_completes_whether_the_operator_co_drives_or_supervises(reliance):
+def test_forwarder_shared_mode_completes_whether_the_operator_co_drives_or_supervises(
+    reliance, name
+):
     from dataclasses import replace
 
-    t, op = _forwarder_trial(replace(params_for_skill(1.0), reliance=reliance), "trajectory")
+    params = replace(params_for_skill(1.0), reliance=reliance)
+    t, op = _forwarder_trial(params, "trajectory", name=name)
     assert t is not None and t < FORWARDER_LIMIT
     assert op.role is OperatorRole.SHARE
 
