@@ -82,8 +82,10 @@ _REGISTRY: dict[str, _Entry] = {
     ),
     # The same crane, grapple and logs on the lean contact model (`sims.forwarder.model`):
     # a sphere tread per wheel on the ground, resting logs asleep, rolling friction on
-    # the stakes. Raw physics about a third cheaper (benchmarks/README.md); a different
-    # contact model, so a system of its own, and v1's records still build v1.
+    # the stakes. Raw mj_step about a third cheaper (benchmarks/README.md). A different
+    # contact model, so a system of its own, and v1's records still build v1; opt-in:
+    # the treads change how the crane answers a grapple pressed on the ground, and the
+    # seed-1 pilot's guidance times left v1's 95 % interval (issue 21).
     "forwarder830-v2": _Entry(
         "sims.forwarder:Forwarder830",
         "hydraulic",
