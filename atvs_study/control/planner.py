@@ -937,17 +937,30 @@ def bridged(u: np.ndarray, z: np.ndarray) -> np.ndarray:
     down toward the cab, 0.5 m up over the engine), two bends the timing slows for and
     a height the tip gives up only to win it back; an operator holds the height instead.
     Never below ``z`` (so never nearer an obstacle below) nor above its highest point."""
-    keep: list[int] = []
-    for i in range(len(u)):
-        # drop the last kept sample while it lies on or under the chord to this one
-        while len(keep) >= 2:
-            i0, i1 = keep[-2], keep[-1]
+    keep = _hull(np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(z, dtype=float))
+    return np.maximum(np.interp(u, u[keep], z[keep]), z)
+
+
+@kernel("i8[::1](f8[::1], f8[::1])")
+def _hull(u, z):
+    """Indices of the samples of `bridged`'s upper hull, in order: each sample in turn,
+    after dropping the last kept one while it lies on or under the chord to it (the
+    products of the same differences as the Python loop this replaced, so the same
+    comparisons). Compiled: the loop indexed numpy scalars, a re-plan's costliest
+    Python after the kernels (issue 21)."""
+    n = u.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        while k >= 2:
+            i0, i1 = keep[k - 2], keep[k - 1]
             if (z[i1] - z[i0]) * (u[i] - u[i0]) <= (z[i] - z[i0]) * (u[i1] - u[i0]):
-                keep.pop()
+                k -= 1
             else:
                 break
-        keep.append(i)
-    return np.maximum(np.interp(u, u[keep], z[keep]), z)
+        keep[k] = i
+        k += 1
+    return keep[:k].copy()
 
 
 _ARC_STEP = np.radians(5.0)  # way points along a slew arc: kinks small enough to track smoothly

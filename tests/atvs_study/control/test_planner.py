@@ -413,6 +413,35 @@ def test_a_bridged_profile_is_the_least_one_over_it_without_a_valley():
     np.testing.assert_array_equal(bridged(u, concave), concave)
 
 
+def _python_bridged(u, z):
+    """The upper hull as `bridged` built it before its loop was compiled: each sample in
+    turn, dropping the last kept one while it lies on or under the chord to it."""
+    keep: list[int] = []
+    for i in range(len(u)):
+        while len(keep) >= 2:
+            i0, i1 = keep[-2], keep[-1]
+            if (z[i1] - z[i0]) * (u[i] - u[i0]) <= (z[i] - z[i0]) * (u[i1] - u[i0]):
+                keep.pop()
+            else:
+                break
+        keep.append(i)
+    return np.maximum(np.interp(u, u[keep], z[keep]), z)
+
+
+def test_the_compiled_bridge_is_bit_identical_to_the_python_hull() -> None:
+    rng = np.random.default_rng(21)
+    for k in range(600):
+        n = int(rng.integers(1, 120))
+        u = np.concatenate(([0.0], np.cumsum(rng.uniform(0.0, 0.3, n - 1))))  # repeats too
+        if k % 3 == 0:
+            z = rng.uniform(0.0, 4.0, n)
+        elif k % 3 == 1:  # ties: samples exactly on a chord
+            z = np.round(rng.uniform(0.0, 2.0, n), 1)
+        else:  # a valley before a crest, as a leg over the engine has it
+            z = np.maximum(3.8 - 0.2 * u, 3.6 - 1.5 * np.abs(u - u[-1] / 2))
+        assert bridged(u, z).tobytes() == _python_bridged(u, z).tobytes()
+
+
 def test_the_forwarders_first_leg_holds_its_height_over_the_engine():
     """The pilot's first autonomous leg: from the grapple hanging left of the machine to
     a log on its right, around the front. The lowest profile (cycle_version ≤ 4) runs
