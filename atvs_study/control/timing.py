@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
@@ -133,6 +134,13 @@ class PathTiming:
     def total(self) -> float:
         return float(self.s[-1])
 
+    @cached_property
+    def _stop_speeds(self) -> np.ndarray:
+        """`latest_stop_speed` at each sample but the last: the timing's own, so worked
+        out once a path, not in every control period `_binding` slices it (elementwise,
+        so a slice of it is what the slice's own evaluation gives)."""
+        return latest_stop_speed(self.total - self.s[:-1], self.accel, self.jerk)
+
     def cap(self, s: float) -> float:
         return float(np.interp(s, self.s, self.v_cap))
 
@@ -224,7 +232,7 @@ class PathTiming:
         if self.end_aware:
             # a stretch no stop at the end can pass faster than its cap is not one to
             # brake for: the stop at the end (ruckig's own target) keeps to it anyway
-            slower &= vk < latest_stop_speed(self.total - self.s[k0:-1], a, j)
+            slower &= vk < self._stop_speeds[k0:]
         if not slower.any():
             return None
         dv = np.maximum(v - vk, 0.0)

@@ -19,6 +19,7 @@ from atvs_study.control.timing import (
     brake_to,
     generator_time,
     joint_path,
+    latest_stop_speed,
     lower_bound,
     motion_limits,
     path_lower_bound,
@@ -333,6 +334,16 @@ def varied_timings():
     for name in SYSTEMS:
         s, q, p, lim = planned_joint_path(name)
         yield time_path(s, q, lim, tip_speed=1.5, tip_accel=0.8, swing=2.0, tip=p, end_aware=True)
+
+
+@pytest.mark.parametrize("timing", list(varied_timings()))
+def test_the_stop_speeds_a_timing_keeps_are_those_of_the_stretch_ahead(timing):
+    """`_binding` reads the latest stop speeds of the samples ahead from the ones the
+    timing worked out once; for every sample they are, bit for bit, what evaluating the
+    stretch ahead on its own gives (how each control period computed them before)."""
+    for k0 in range(len(timing.s) - 1):
+        ahead = latest_stop_speed(timing.total - timing.s[k0:-1], timing.accel, timing.jerk)
+        assert timing._stop_speeds[k0:].tobytes() == ahead.tobytes()
 
 
 @pytest.mark.parametrize("timing", list(varied_timings()))
