@@ -343,6 +343,7 @@ def time_path(
     tip: np.ndarray | None = None,
     window: float = 0.3,
     end_aware: bool = False,
+    one_period: bool = False,
 ) -> PathTiming:
     """`PathTiming` of the joint path ``(s, q)`` under ``limits`` (TIP joints), the
     tip's own caps ``tip_speed`` (m/s) and ``tip_accel`` (m/s²), and the jerk that ramps
@@ -354,6 +355,18 @@ def time_path(
     the ``q′s̈`` term and its jerk limit a third of each joint's jerk for ``q′s⃛``; the
     speed cap keeps the remaining terms within the remaining shares. ``tip`` (the tip's
     samples) adds the tip's own centripetal acceleration ``κṡ² ≤ tip_accel``.
+
+    ``one_period`` (cycle_version 10): a change of speed takes one ``swing`` period T,
+    instead of ramping the acceleration over one. The acceleration limit becomes the
+    fastest speed the path reaches divided by T: its top cap, or ``length / T`` where
+    the path is too short to reach it speeding up and braking one period each. The jerk
+    limit becomes the joints' own share (``q′s⃛``), which makes the ramps short. A start
+    from rest to that speed, or a stop from it, is then one acceleration pulse T long,
+    whose spectrum, box(ramp)·box(T), is zero at the swing's frequency, as the ramp of
+    one period's is. The change takes T plus a ramp, where the ramp of one period, the
+    acceleration never reaching its limit, takes 2√(Δv·T/a): 1.5 m/s at 0.8 m/s² with
+    T = 2.29 s, 2.4 s against 4.1 s. A smaller change (slowing for a corner) is a pulse
+    shorter than T and leaves more swing than the ramps did.
     """
     qs = smoothed(s, np.asarray(q, dtype=float), window)
     d1, d2, d3 = (np.abs(d) for d in derivatives(s, qs))
@@ -369,6 +382,11 @@ def time_path(
             kappa = np.linalg.norm(p2, axis=1)
             v = np.minimum(v, np.sqrt(np.where(kappa > 1e-9, tip_accel / kappa, np.inf)))
     v = np.minimum(v, tip_speed)
+    if one_period and len(s) > 1 and math.isfinite(j_path):
+        period = max(swing, 1e-3)
+        reach = max(min(float(v.max()), float(s[-1] - s[0]) / period), 1e-3)
+        accel = float(min(accel, reach / period))
+        jerk = float(max(j_path, jerk))
     return PathTiming(s=s, v_cap=v, accel=accel, jerk=jerk, end_aware=end_aware)
 
 

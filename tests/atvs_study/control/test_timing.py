@@ -153,10 +153,16 @@ def planned_joint_path(name):
     return s, q, p, lim
 
 
+@pytest.mark.parametrize("one_period", [False, True])
 @pytest.mark.parametrize("name", SYSTEMS)
-def test_a_timed_path_never_exceeds_a_joint_limit(name):
+def test_a_timed_path_never_exceeds_a_joint_limit(name, one_period):
     s, q, p, lim = planned_joint_path(name)
-    timing = time_path(s, q, lim, tip_speed=1.5, tip_accel=0.8, swing=2.0, tip=p)
+    # (one period: as the work cycle times it from version 10, braking for what is ahead
+    # with the stop at the end in view; the generator's jerk is then the joints' own)
+    timing = time_path(
+        s, q, lim, tip_speed=1.5, tip_accel=0.8, swing=2.0, tip=p,
+        end_aware=one_period, one_period=one_period,
+    )  # fmt: skip
     traj = run_generator(timing)
     sp, v, a = traj.T
     assert sp[-1] == pytest.approx(timing.total) and v[-1] == 0.0  # ends at rest at the end
@@ -202,6 +208,32 @@ def test_the_swing_period_jerk_leaves_the_grapple_still_and_a_steeper_one_does_n
     assert shaped.jerk == pytest.approx(0.8 / swing_period(hang))
     assert residual_swing(shaped, hang) < 0.2 * residual_swing(steep, hang)
     assert math.degrees(residual_swing(shaped, hang)) < 0.5
+
+
+def test_a_speed_change_over_one_swing_period_leaves_the_grapple_still_and_is_quicker():
+    """``one_period`` (cycle_version 10): speeding up to the top speed and stopping from
+    it each take one swing period T with short ramps, where the ramp of one period takes
+    2·√(v·T/a) with the acceleration never reaching its limit (1.5 m/s, 0.8 m/s², T =
+    2.29 s: 4.1 s). Held to the pendulum (`residual_swing`) and to the closed form of
+    the rest-to-rest move under the limits it sets (`rest_to_rest_time`)."""
+    hang = 1.3
+    period = swing_period(hang)
+    s = np.linspace(0.0, 10.0, 51)
+    q = np.column_stack([s])
+    lim = limits([5.0], [50.0], [1e4])
+    kw = {"tip_speed": 1.5, "tip_accel": 0.8, "tip": np.column_stack([s, 0 * s, 0 * s])}
+    ramps = time_path(s, q, lim, swing=period, **kw)
+    one = time_path(s, q, lim, swing=period, one_period=True, **kw)
+    assert one.accel == pytest.approx(1.5 / period)  # the top speed gained in one period
+    assert one.jerk == pytest.approx(1e4 / 3.0)  # the joint's own share, not accel / T
+    # the grapple is left as still as by the ramps of one period
+    assert math.degrees(residual_swing(one, hang)) < 0.5
+    # and the move is the rest-to-rest time under those limits, T + ramps each way,
+    # more than a second and a half quicker than the ramps of a period
+    expected = rest_to_rest_time(10.0, 1.5, one.accel, one.jerk)
+    assert expected == pytest.approx(10.0 / 1.5 + period, abs=0.01)
+    assert generator_time(one, DT) <= 1.07 * expected
+    assert generator_time(one, DT) < generator_time(ramps, DT) - 1.5
 
 
 def test_generator_time_is_near_ruckigs_optimum_on_a_straight_path():
@@ -332,7 +364,9 @@ def varied_timings():
                          end_aware=True)  # fmt: skip
     for name in SYSTEMS:
         s, q, p, lim = planned_joint_path(name)
-        yield time_path(s, q, lim, tip_speed=1.5, tip_accel=0.8, swing=2.0, tip=p, end_aware=True)
+        kw = {"tip_speed": 1.5, "tip_accel": 0.8, "swing": 2.0, "tip": p, "end_aware": True}
+        yield time_path(s, q, lim, **kw)
+        yield time_path(s, q, lim, one_period=True, **kw)
 
 
 @pytest.mark.parametrize("timing", list(varied_timings()))
