@@ -71,6 +71,16 @@ off plumb at 7's release was swinging back from past it, not holding still; with
 hydraulic tip ends 0.7 cm from the place point and the release catches 1.21° (7: 1.81°),
 direct motors 0.22° (0.26°). The log's middle is set down by the grip, which the aim does
 not count: 3.3 cm toward the gate with 9 (1.7 cm away from it with 7, by the chase).
+Version 10 (opt-in) times every leg so that a change of speed takes one swing period
+(`atvs_study.control.timing.time_path`'s ``one_period``: the acceleration limit the
+leg's top speed over the period, the joints' own jerk) instead of ramping the
+acceleration over one: a start or stop at 1.5 m/s then takes 2.4 s instead of 4.1 s and
+leaves the grapple as still; and it plans a held log inside the closed claws, not under
+them (`WorkCycle._held_depth`: 0.09 m less to climb over the stakes). The pilot's
+hydraulic forwarder: 23.4 s against a bound of 19.8 s (1.18x; 9: 26.6 s), swing at the
+release 0.33 deg; direct motors 24.3 s (1.24x), but 0.71 deg at the release against 8's
+0.26 deg — the descent is shorter, and the damping, fighting the tracker that holds the
+tip on the path's end, leaves the grapple 2 cm off; the loader 18.8 s (8: 20.4 s).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.

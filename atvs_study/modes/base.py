@@ -182,9 +182,14 @@ AUTOMATION: tuple[ParamSpec, ...] = (
         name="cycle_version",
         default=8,
         minimum=1,
-        maximum=9,
+        maximum=10,
         recorded=1,
-        doc="9 (opt-in: 0.01-0.03 s slower): as 8, and the swing damping acts about the "
+        doc="10 (opt-in: on the direct motors more swing is left at the release, 0.71 "
+        "against 0.26 deg): as 9, and every leg changes speed over one swing period "
+        "instead of ramping its acceleration over one, and a held log is counted inside "
+        "the claws' reach instead of under it (the pilot's forwarder 23.4 s instead of "
+        "26.6, 1.18x its bound; direct motors 24.3 s, 1.24x); "
+        "9 (opt-in: 0.01-0.03 s slower): as 8, and the swing damping acts about the "
         "angle the load rests at (a log gripped off its middle hangs leaning) instead of "
         "plumb, so the tip stays on the path's end; "
         "8: as 7, and grabbing by itself the automation fetches a log with no other log "

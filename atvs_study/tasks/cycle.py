@@ -124,6 +124,17 @@ class TaskConfig:
     # within the open grapple's reach of before one crowded so (`_choose_log`); False:
     # cycle_version 1 to 7
     clear_grip: bool = True
+    # the held log hangs in the closed claws, not under them: the carried body reaches
+    # the deeper of the claws (``grapple_below``) and the log's underside, tilted by up
+    # to ``pitch_tol`` in the grip, below the grapple centre (`_held_depth`); False: the
+    # log's radius and the claws' reach stacked (cycle_version 1 to 9)
+    held_depth: bool = True
+    # rad the held log may pitch in the grip while carried (planned for by `_held_depth`)
+    pitch_tol: float = 0.16
+    # the automation's legs change speed over one swing period instead of ramping the
+    # acceleration over one (`time_path`'s ``one_period``; the bound is timed as before);
+    # False: cycle_version 1 to 9
+    one_period: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -537,7 +548,10 @@ class WorkCycle:
             r = self._radius(held)
             half = 0.5 * self._length(held)
             target = self._place_point(obs, held) + up
-            below = hang + r + cfg.grapple_below
+            if cfg.held_depth:
+                below = hang + self._held_depth(r, half)
+            else:  # cycle_version 1 to 9, summed as they summed it (bit-identical)
+                below = hang + r + cfg.grapple_below
             if self._oriented() and cfg.yaw_commanded:
                 body = Carried(
                     below=below,
@@ -566,6 +580,24 @@ class WorkCycle:
             phase=_phase(plan.points, 0.0),
             timing=self._time(plan.points, obs),
         )
+
+    def _held_depth(self, radius: float, half: float) -> float:
+        """How far (m) the carried body reaches below the grapple centre with a log of
+        ``radius`` and half length ``half`` held. The log is gripped at its axis, where
+        the closed claws' arcs centre (`sims.forwarder.machine_mjcf.grasp_centre_z`),
+        so its underside lies ``radius`` below the grapple centre, and its ends up to
+        ``half · sin(pitch_tol)`` lower while it pitches in the grip; the claws reach
+        ``grapple_below``. The body
+        reaches the deeper of the two (cycle_version 10; before, the two stacked).
+        Measured on the pilot's forwarder (both drives, its first log, 3.3 m, r 0.13,
+        the simulation's geoms): the closed claws reach 0.27 m below the grapple
+        centre, the log's underside 0.27 m with cycle_version 9 (pitching up to 5.9°)
+        and 0.33 m with 10 (up to 8.6°: its quicker speed changes pitch it more), hence
+        ``pitch_tol`` 0.16 rad (9.2°) and a body 0.39 m deep against 9's stacked
+        0.48 m; with a log held every leg climbed those 0.09 m more over the stakes and
+        came down them again."""
+        cfg = self.config
+        return max(cfg.grapple_below, radius + half * float(np.sin(cfg.pitch_tol)))
 
     def _oriented(self) -> bool:
         """Whether a held log is planned at its yaw: the task turns it about the vertical
@@ -630,6 +662,7 @@ class WorkCycle:
             swing=swing_period(hang),
             tip=p,
             end_aware=cfg.end_aware,
+            one_period=cfg.one_period,
         )
 
     def _lead_time(self) -> float:

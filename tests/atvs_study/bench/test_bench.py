@@ -348,6 +348,43 @@ def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
     assert r["completed"] and r["ratio"] <= automation.GOAL_RATIO
 
 
+@pytest.mark.parametrize("actuators", ["hydraulic", "direct"])
+def test_version_10_meets_the_issue_24_goal_on_both_drives(monkeypatch, actuators):
+    """cycle_version 10 (opt-in): the legs change speed over one swing period instead of
+    ramping the acceleration over one (`time_path`'s ``one_period``), and the held log is
+    counted inside the claws' reach (`WorkCycle._held_depth`). Against the same bound
+    (its definition unchanged: version 8's cycle has the same bound within 0.5 %) the
+    pilot's forwarder is within the 1.3x goal on both drives (8: 1.34x and 1.37x), with
+    less swing at the release than version 1 (1.50 deg on the direct motors)."""
+    import sims
+    from atvs_study.bench import automation
+    from atvs_study.bench.config import Progress
+    from atvs_study.bench.run import pilot_system_options
+
+    cfg = BenchConfig()
+    pilot_condition = automation.condition
+
+    def run(version: int) -> dict:
+        def condition(pilot, name):
+            c, params = pilot_condition(pilot, name)
+            return c, {**params, "cycle_version": version}
+
+        monkeypatch.setattr(automation, "condition", condition)
+        opts = {**pilot_system_options("forwarder830-v1", cfg), "actuators": actuators}
+        if actuators != "hydraulic":
+            opts.pop("hydraulic_tuning", None)
+        system = sims.make("forwarder830-v1", **opts)
+        return automation.bench_automation(system, cfg, Progress(1, enabled=False))
+
+    old, new = run(8), run(10)
+    assert old["completed"] and new["completed"]
+    assert old["ratio"] > automation.GOAL_RATIO  # version 8 misses it
+    assert new["bound_s"] == pytest.approx(old["bound_s"], rel=0.005)
+    assert new["ratio"] <= automation.GOAL_RATIO
+    assert new["swing_deg"] < 1.5
+    assert new["replan_cpu_ms"]["p99"] <= new["period_ms"]
+
+
 def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(monkeypatch):
     """Issue 24: on the direct motors (eqs. 5.5/5.6) the forwarder's autonomous cycle is
     shorter, with less residual swing at the release, than the cycle before

@@ -436,7 +436,74 @@ def _assert_the_executed_log_keeps_the_clearance(r: dict) -> None:
     assert r["lowest"] >= r["start_low"] - 0.02  # never lower than off the ground
 
 
-@pytest.mark.parametrize("version", [6, 7, 9])
+def _held_body_depth(system, version: int) -> dict:
+    """One autonomous forwarder cycle up to the release: along the to_place leg, the
+    deepest the closed claws (the grapple's box geoms in the simulation, sampled on
+    their edges) and the held log's underside (its capsule at its recorded pose) reach
+    below the tip, against the depth the leg was planned for (`Carried.below`)."""
+    import mujoco
+
+    arb = arbiter_for(system, "autonomous", cycle_version=version)
+    task, scene = arb.task, system.scene()
+    m, d = system.model, system.data
+    grapple = m.body("grapple").id
+    boxes = [
+        g
+        for g in range(m.ngeom)
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+        and grapple in (m.geom_bodyid[g], m.body_parentid[m.geom_bodyid[g]])
+    ]
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+    out = {"claws": 0.0, "log": 0.0, "planned": np.inf, "geoms": len(boxes)}
+
+    def record(rec) -> bool:
+        o, leg = rec.obs, task.leg
+        if task.phase == "to_place" and o.held and leg is not None:
+            low = min(
+                float(
+                    (d.geom_xpos[g] + (corners * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T)[
+                        :, 2
+                    ].min()
+                )
+                for g in boxes
+            )
+            i = o.held[0]
+            axis = rotate(o.log_quat[i], system.spec.grapple.log_axis)
+            half, r = 0.5 * scene.log_length[i], scene.log_radius[i]
+            ends = o.log_pos[i][2] + np.array([-half, half]) * axis[2]
+            out["claws"] = max(out["claws"], float(o.tip[2]) - low)
+            out["log"] = max(out["log"], float(o.tip[2] - ends.min()) + r)
+            out["planned"] = min(out["planned"], leg.body.below)
+        return task.phase == "release"
+
+    run(system, arb, Scripted(), 60.0, until=record)
+    assert task.phase == "release"
+    return out
+
+
+@pytest.mark.parametrize("actuators", ["direct", "hydraulic"])
+def test_the_held_log_is_planned_as_deep_as_claws_and_log_reach_and_no_deeper(actuators):
+    """cycle_version 10: the held log hangs in the closed claws, its axis at their arcs'
+    centre, so the carried body reaches the deeper of the claws and the log's underside
+    (pitching in the grip up to ``pitch_tol``), not the two stacked (9: the log's radius
+    below the claws' reach, 0.13 m deeper than either). Held to the simulation's own
+    geometry along the executed leg: the planned depth is never less than what the
+    claws or the log reach, and version 9's was deeper than both by over 0.1 m."""
+    import sims
+
+    system = sims.make("forwarder830-v1", actuators=actuators)
+    system.reset(seed=0)
+    new = _held_body_depth(system, 10)
+    system.reset(seed=0)
+    old = _held_body_depth(system, 9)
+    assert new["geoms"] >= 9  # the grapple's box and the claws' segments
+    for r in (new, old):
+        assert max(r["claws"], r["log"]) <= r["planned"]
+    assert old["planned"] - max(old["claws"], old["log"]) > 0.1
+    assert new["planned"] < old["planned"] - 0.05
+
+
+@pytest.mark.parametrize("version", [6, 7, 9, 10])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(version):
     """cycle_version 6, 7 and 9 (the tip following the swing while lowering, from 9
     about the load's resting angle): the log
@@ -449,7 +516,7 @@ def test_the_executed_oriented_log_keeps_the_clearance_on_the_direct_motors(vers
     )
 
 
-@pytest.mark.parametrize("version", [6, 7, 9])
+@pytest.mark.parametrize("version", [6, 7, 9, 10])
 def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive(version):
     """… and on the hydraulic drive, whose grapple swings 4-5° while the log is lowered
     into the bunk: with the place's end margin only (0.3 m to the axis's end) the log's
