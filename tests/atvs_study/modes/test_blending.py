@@ -63,7 +63,13 @@ def test_full_deflection_takes_over_and_release_hands_back_smoothly(name, feedba
     before = recs[int(np.searchsorted(t, 0.95))].cmd
     assert before.authority == 0.0
     assert np.abs(before.automation_ref).max() > 0
-    np.testing.assert_allclose(before.qd_ref, np.clip(before.automation_ref, -limits, limits))
+    # the automation's reference alone, inside the speed limits as every mode keeps a tip
+    # velocity: the TIP joints scaled together (the direction kept), the others clipped
+    tip = system.spec.indices(JointRole.TIP)
+    auto = before.automation_ref
+    alone = np.clip(auto, -limits, limits)
+    alone[tip] = auto[tip] / max(1.0, float((np.abs(auto[tip]) / limits[tip]).max()))
+    np.testing.assert_allclose(before.qd_ref, alone)
     # full deflection: the operator has the machine, the automation's gain is zero
     held = recs[int(np.searchsorted(t, 1.95))].cmd
     assert held.authority == 1.0
