@@ -74,9 +74,8 @@ not count: 3.3 cm toward the gate with 9 (1.7 cm away from it with 7, by the cha
 Version 10 (the default since stop 32) times every leg so that a change of speed takes
 one swing period (`atvs_study.control.timing.time_path`'s ``one_period``: the
 acceleration limit the leg's top speed over the period, the joints' own jerk) instead of
-ramping the
-acceleration over one: a start or stop at 1.5 m/s then takes 2.4 s instead of 4.1 s and
-leaves the grapple as still; and it plans a held log inside the closed claws, not under
+ramping the acceleration over one: a start or stop at 1.5 m/s then takes 2.4 s instead
+of 4.1 s and leaves the grapple as still; and it plans a held log inside the closed claws, not under
 them (`WorkCycle._held_depth`: 0.09 m less to climb over the stakes). The pilot's
 hydraulic forwarder: 23.4 s against a bound of 19.8 s (1.18x; 9: 26.6 s), swing at the
 release 0.33 deg; direct motors 24.3 s (1.24x), but 0.71 deg at the release against 8's
