@@ -349,14 +349,9 @@ def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
     assert r["completed"] and r["ratio"] <= automation.GOAL_RATIO
 
 
-@pytest.mark.parametrize("actuators", ["hydraulic", "direct"])
-def test_version_10_meets_the_issue_24_goal_on_both_drives(monkeypatch, actuators):
-    """cycle_version 10 (opt-in): the legs change speed over one swing period instead of
-    ramping the acceleration over one (`time_path`'s ``one_period``), and the held log is
-    counted inside the claws' reach (`WorkCycle._held_depth`). Against the same bound
-    (its definition unchanged: version 8's cycle has the same bound within 0.5 %) the
-    pilot's forwarder is within the 1.3x goal on both drives (8: 1.34x and 1.37x), with
-    less swing at the release than version 1 (1.50 deg on the direct motors)."""
+def _bench_version(monkeypatch, actuators: str, version: int) -> dict:
+    """The bench's automation section on the pilot's forwarder with ``actuators``, its
+    automated condition forced to ``cycle_version`` = ``version``."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
@@ -365,19 +360,30 @@ def test_version_10_meets_the_issue_24_goal_on_both_drives(monkeypatch, actuator
     cfg = BenchConfig()
     pilot_condition = automation.condition
 
-    def run(version: int) -> dict:
-        def condition(pilot, name):
-            c, params = pilot_condition(pilot, name)
-            return c, {**params, "cycle_version": version}
+    def condition(pilot, name):
+        c, params = pilot_condition(pilot, name)
+        return c, {**params, "cycle_version": version}
 
-        monkeypatch.setattr(automation, "condition", condition)
-        opts = {**pilot_system_options("forwarder830-v1", cfg), "actuators": actuators}
-        if actuators != "hydraulic":
-            opts.pop("hydraulic_tuning", None)
-        system = sims.make("forwarder830-v1", **opts)
+    opts = {**pilot_system_options("forwarder830-v1", cfg), "actuators": actuators}
+    if actuators != "hydraulic":
+        opts.pop("hydraulic_tuning", None)
+    system = sims.make("forwarder830-v1", **opts)
+    with monkeypatch.context() as patch:  # undone after each run: the next wraps the original
+        patch.setattr(automation, "condition", condition)
         return automation.bench_automation(system, cfg, Progress(1, enabled=False))
 
-    old, new = run(8), run(10)
+
+@pytest.mark.parametrize("actuators", ["hydraulic", "direct"])
+def test_version_10_meets_the_issue_24_goal_on_both_drives(monkeypatch, actuators):
+    """cycle_version 10 (opt-in): the legs change speed over one swing period instead of
+    ramping the acceleration over one (`time_path`'s ``one_period``), and the held log is
+    counted inside the claws' reach (`WorkCycle._held_depth`). Against the same bound
+    (its definition unchanged: version 8's cycle has the same bound within 0.5 %) the
+    pilot's forwarder is within the 1.3x goal on both drives (8: 1.34x and 1.37x), with
+    less swing at the release than version 1 (1.50 deg on the direct motors)."""
+    from atvs_study.bench import automation
+
+    old, new = (_bench_version(monkeypatch, actuators, v) for v in (8, 10))
     assert old["completed"] and new["completed"]
     assert old["ratio"] > automation.GOAL_RATIO  # version 8 misses it
     assert new["bound_s"] == pytest.approx(old["bound_s"], rel=0.005)
@@ -420,27 +426,7 @@ def test_the_swing_is_damped_while_the_log_is_lowered(monkeypatch, actuators):
     while the log is lowered into the bunk leaves less swing over the last second before
     the release (6: 2.0 deg on the direct motors, 3.3 on the hydraulic drive, the swing
     the corner into the descent set going)."""
-    import sims
-    from atvs_study.bench import automation
-    from atvs_study.bench.config import Progress
-    from atvs_study.bench.run import pilot_system_options
-
-    cfg = BenchConfig()
-    pilot_condition = automation.condition
-
-    def run(version: int) -> dict:
-        def condition(pilot, name):
-            c, params = pilot_condition(pilot, name)
-            return c, {**params, "cycle_version": version}
-
-        monkeypatch.setattr(automation, "condition", condition)
-        opts = {**pilot_system_options("forwarder830-v1", cfg), "actuators": actuators}
-        if actuators != "hydraulic":
-            opts.pop("hydraulic_tuning", None)
-        system = sims.make("forwarder830-v1", **opts)
-        return automation.bench_automation(system, cfg, Progress(1, enabled=False))
-
-    old, new = run(6), run(7)
+    old, new = (_bench_version(monkeypatch, actuators, v) for v in (6, 7))
     assert old["completed"] and new["completed"]
     assert new["swing_last_s_deg"] < 0.75 * old["swing_last_s_deg"]
     assert new["cycle_s"] <= old["cycle_s"] + 0.1  # and it costs no more than a few periods
