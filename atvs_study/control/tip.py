@@ -58,8 +58,6 @@ class GantryKinematics:
         self.lower = lower
         self.upper = upper
         self._jac = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-        # the limits as floats for `joint_velocities`, which runs a few times a period
-        self._bounds = (*(float(x) for x in lower), *(float(x) for x in upper))
 
     def tip(self, q_tip: np.ndarray) -> np.ndarray:
         return np.array([q_tip[0], 0.0, q_tip[1]])
@@ -80,16 +78,10 @@ class GantryKinematics:
         return q
 
     def joint_velocities(self, q_tip: np.ndarray, v_tip: np.ndarray) -> np.ndarray:
-        # trolley ← x, hoist ← z; a joint at a limit is not driven further into it. In
-        # plain floats: two joints, where numpy's masks cost several times the arithmetic
-        lo0, lo1, hi0, hi1 = self._bounds
-        q0, q1 = float(q_tip[0]), float(q_tip[1])
-        x, z = float(v_tip[0]), float(v_tip[2])
-        if (q0 >= hi0 and x > 0) or (q0 <= lo0 and x < 0):
-            x = 0.0
-        if (q1 >= hi1 and z > 0) or (q1 <= lo1 and z < 0):
-            z = 0.0
-        return np.array([x, z])
+        qd = np.array([v_tip[0], v_tip[2]], dtype=float)
+        blocked = ((q_tip >= self.upper) & (qd > 0)) | ((q_tip <= self.lower) & (qd < 0))
+        qd[blocked] = 0.0
+        return qd
 
 
 def make_kinematics(system: System) -> TipKinematics:
