@@ -83,10 +83,13 @@ release 0.33 deg; direct motors 24.3 s (1.24x), but 0.71 deg at the release agai
 tip on the path's end, leaves the grapple 2 cm off; the loader 18.8 s (8: 20.4 s).
 Opt-in, not the default: besides that swing, in the seeded dry run of both pilots (stop
 32, `make demo`) its faster motions cost two of the 144 measured forwarder trials in the
-co-driven modes (none with 8): in trajectory the simulated operator, whose own lowering
-starts once the automation's descent is seen calm or it stands over the place point, saw
-neither after the shorter descent and hunted above the bunk with the log for 150 s; in
-blending a novice's log struck the gate and was set down on a stake.
+co-driven modes (none with 8): in trajectory the log hung pitched 13-19 deg in the grip
+after 10's quicker speed changes, and the simulated operator's collision watch, which
+extrapolates a load straight down, took its low end past the rear bunk for a collision
+with the frame beneath the bunk and lifted again, 55 times in 150 s; in blending a
+novice's log struck the gate and was set down on a stake (blending's open-loop drift
+inside the arc, which strikes the gate on 8 as well; whether the log then falls onto
+the bunk decides the trial).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.
