@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import partial
 
@@ -187,16 +188,11 @@ def _map(
 
         bar = tqdm(total=len(studies), desc=label, unit="fit", leave=False)
     out = []
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            chunk = max(1, len(studies) // (4 * jobs))
-            for p in pool.map(analyse, studies, chunksize=chunk):
-                out.append(p)
-                if bar:
-                    bar.update()
-    else:
-        for study in studies:
-            out.append(analyse(study))
+    with ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else nullcontext() as pool:
+        chunk = max(1, len(studies) // (4 * jobs))
+        results = pool.map(analyse, studies, chunksize=chunk) if pool else map(analyse, studies)
+        for p in results:
+            out.append(p)
             if bar:
                 bar.update()
     if bar:
