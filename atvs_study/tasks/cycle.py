@@ -587,8 +587,8 @@ class WorkCycle:
         the closed claws' arcs centre (`sims.forwarder.machine_mjcf.grasp_centre_z`),
         so its underside lies ``radius`` below the grapple centre, and its ends up to
         ``half · sin(pitch_tol)`` lower while it pitches in the grip; the claws reach
-        ``grapple_below``. The body
-        reaches the deeper of the two (cycle_version 10; before, the two stacked).
+        ``grapple_below``. The body reaches the deeper of the two (cycle_version 10;
+        before, the two stacked).
         Measured on the pilot's forwarder (both drives, its first log, 3.3 m, r 0.13,
         the simulation's geoms): the closed claws reach 0.27 m below the grapple
         centre, the log's underside 0.27 m with cycle_version 9 (pitching up to 5.9°)

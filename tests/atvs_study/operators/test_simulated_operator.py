@@ -383,16 +383,16 @@ FORWARDER_LIMIT = 180.0  # the pilot protocol's time limit
 
 
 def _forwarder_trial(
-    params: OperatorParams, mode: str, seed: int = 1, name: str = "forwarder830-v1", **options
+    params: OperatorParams, mode: str, seed: int = 1, name: str = "forwarder830-v1"
 ):
-    """One forwarder trial (log from the ground to the bunk) on system ``name`` built with
-    ``options``: completion time or None, and the operator (its ``tip_path`` lists the tip
-    positions of the trial)."""
+    """One forwarder trial (log from the ground to the bunk) on system ``name``: completion
+    time or None, and the operator (its ``tip_path`` lists the tip positions of the
+    trial)."""
     try:
         import sims
         from atvs_study.modes import make_arbiter
 
-        system = sims.make(name, **options)
+        system = sims.make(name)
     except (ImportError, KeyError) as exc:
         pytest.skip(f"needs sims forwarder830-v1 and atvs_study.modes: {exc}")
     # the pilot forwarder's pick offset: at 0 the claws dig in and the automated approach
