@@ -38,8 +38,9 @@ pick-and-place cycle itself; in ``guidance`` the mode's force acts through the c
 hand and, as far as the person's ``compliance`` goes, into the stick it means to hold,
 so its own plan and the cue can disagree. A supervising one (``autonomous``) keeps its
 hands off the sticks, presses ``start`` to hand the task to the automation, works the
-grapple where the mode leaves that to it, and intervenes on a predicted collision, a
-large swing or a stalled automation. A sharing one (``blending``, ``trajectory``,
+grapple where the mode leaves that to it, and intervenes on a predicted collision (the
+load extrapolated along its motion, but not down through the floor of the support it is
+being set onto), a large swing or a stalled automation. A sharing one (``blending``, ``trajectory``,
 ``replanning``) does all a supervisor does and, between interventions, co-drives: it
 keeps deciding from its own pick-and-place plan, judges what the automation is doing as
 the tip velocity it sees minus the one it believes its own held stick gives (an
@@ -90,7 +91,7 @@ from atvs_study.operators.motor import (
 from atvs_study.operators.pick_and_place import PickAndPlace
 from atvs_study.operators.sticks import GUIDE_AXES, TipStickLayout, tip_axes
 from atvs_study.operators.task_model import Decision, Percept, TaskModel, norm3, quat_x
-from sims.base import Observation, Scene, System
+from sims.base import Box, Observation, Scene, System
 
 _BUTTON_INDEX = {name: i for i, name in enumerate(BUTTONS)}
 
@@ -141,6 +142,7 @@ class SimulatedOperator(Operator):
         *,
         brief: ModeBrief | None = None,
         scene: Scene | None = None,
+        support: Box | None = None,
     ) -> None:
         self.task = task
         self.params = params
@@ -190,6 +192,10 @@ class SimulatedOperator(Operator):
         self._box_h = np.array([b.half_size for b in boxes], dtype=float).reshape(-1, 3)
         self._box_names = tuple(b.name for b in boxes)
         self._log_length = tuple(scene.log_length) if scene is not None else ()
+        self._log_radius = tuple(scene.log_radius) if scene is not None else ()
+        # the region loads are set down into (the goal's target): its floor takes a load
+        # lowered over it, which the collision watch knows (`_collision_ahead`)
+        self._support = support
         self._dt_alpha = (-1.0, 0.0)  # (dt, 1 − e^(−dt/T_N)) of the last step
         self._stick = np.zeros(N_AXES)
         self._no_buttons = np.zeros(len(BUTTONS), dtype=bool)
@@ -281,10 +287,18 @@ class SimulatedOperator(Operator):
                 half = 0.5 * lengths[i]
                 axis = np.array([x * half, y * half, z * half])
                 rows += [view.log_pos[i] + axis, view.log_pos[i] - axis]
-        points = np.array(rows)[:, None, :]  # (m, 1, 3)
+        points = np.array(rows)
+        moved = points + ahead
+        floor = self._floor_under(view)
+        if floor is not None:
+            # a load lowered over the support comes to rest on its floor: it does not go on
+            # down through it into what carries it (the forwarder's rear frame under the
+            # bunk). Extrapolated straight, a pitched log's low end "entered" the frame, and
+            # brake-and-lift, lower again, brake-and-lift held a log above the bunk for 150 s
+            moved[:, 2] = np.maximum(moved[:, 2], np.minimum(points[:, 2], floor))
         c, h = self._box_c, self._box_h
-        now = np.abs(points - c) <= h
-        soon = np.abs(points + ahead - c) <= h + 0.05
+        now = np.abs(points[:, None, :] - c) <= h
+        soon = np.abs(moved[:, None, :] - c) <= h + 0.05
         enter = (soon[..., 0] & soon[..., 1] & soon[..., 2]) & ~(
             now[..., 0] & now[..., 1] & now[..., 2]
         )  # (m, n)
@@ -292,6 +306,19 @@ class SimulatedOperator(Operator):
             return None
         k = int(np.flatnonzero(enter.ravel())[0]) % c.shape[0]
         return self._box_names[k]
+
+    def _floor_under(self, view: Observation) -> float | None:
+        """The height the held log's axis comes to rest at on the support's floor when the
+        log hangs over the support (its centre inside it horizontally), else None."""
+        box = self._support
+        if box is None or not view.held:
+            return None
+        i = min(view.held)
+        centre, half = np.asarray(box.center, float), np.asarray(box.half_size, float)
+        if np.any(np.abs(view.log_pos[i, :2] - centre[:2]) > half[:2]):
+            return None
+        radius = self._log_radius[i] if i < len(self._log_radius) else 0.0
+        return float(centre[2] - half[2]) + radius
 
     def _watch(self, p: Percept) -> None:
         """Update the tip velocity as the eye judges it, and the operator's belief of its
@@ -564,4 +591,5 @@ def make_simulated_operator(
         rng,
         brief=brief,
         scene=scene,
+        support=scene.region(goal.target),
     )

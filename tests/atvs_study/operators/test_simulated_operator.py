@@ -533,3 +533,73 @@ def test_claws_a_release_gave_up_on_are_held_open_while_the_grapple_rises(openin
     assert decision.phase == Phase.RETREAT
     assert ("grip_open" in decision.buttons) is holds
     assert decision.v_tip[2] > 0  # rising all the same
+
+
+# --- the collision watch over the support ---------------------------------------------------
+
+
+def _held_log_view(scene, centre, pitch_deg: float) -> Observation:
+    """Log 0 held at ``centre``, its axis along x tilted by ``pitch_deg`` (+x end up),
+    the grapple 0.07 m above its axis and the tip 1.3 m above that (a still picture)."""
+    half = -0.5 * np.radians(pitch_deg)  # about y: a negative angle lifts the +x end
+    quat = np.array([np.cos(half), 0.0, np.sin(half), 0.0])
+    n = len(scene.log_length)
+    log_pos = np.zeros((n, 3))
+    log_pos[0] = centre
+    log_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    log_quat[0] = quat
+    grapple = np.asarray(centre, float) + np.array([0.0, 0.0, 0.07])
+    return Observation(
+        t=0.0,
+        q=np.zeros(4),
+        qd=np.zeros(4),
+        tip=grapple + np.array([0.0, 0.0, 1.3]),
+        grapple_pos=grapple,
+        grapple_quat=np.array([1.0, 0.0, 0.0, 0.0]),
+        claw_opening=0.0,
+        log_pos=log_pos,
+        log_quat=log_quat,
+        held=(0,),
+    )
+
+
+def test_a_log_lowered_over_the_bunk_is_not_seen_going_through_it_into_the_frame():
+    # S03's trajectory trial 3 of the seed-1 demo with cycle_version 10: a log hanging
+    # pitched 13° over the bunk, its low end past the rear bunk above the rear frame, was
+    # lowered at 0.4 m/s; the watch extrapolated that end straight down through the
+    # bunk's floor into the frame, braked and lifted, lowered again — 150 s above the
+    # bunk. The reference is the geometry: the bunk's floor lies above the rear frame's
+    # top, so a log coming to rest on the floor cannot reach the frame.
+    import sims
+
+    system = sims.make("forwarder830-v1")
+    system.reset(seed=0)
+    scene = system.scene()
+    goal = TaskGoal(source="ground", target="bunk", logs=1)
+    op = make_simulated_operator(
+        system,
+        goal=goal,
+        brief=brief_for(system, "trajectory"),
+        params=OperatorParams(),
+        rng=np.random.default_rng(0),
+    )
+    bunk, frame = scene.region("bunk"), next(b for b in scene.obstacles if b.name == "rear_frame")
+    floor = bunk.center[2] - bunk.half_size[2]
+    radius = scene.log_radius[0]
+    assert frame.center[2] + frame.half_size[2] + 0.05 < floor + radius - 0.1
+    down = np.array([0.0, 0.0, -0.4]) * OperatorParams().anticipation
+    # the trial's picture (29.9 s): centre over the bunk, the low end beyond its rear end
+    over = _held_log_view(scene, (-3.46, -0.05, 2.01), 13.2)
+    length = scene.log_length[0]
+    low_end_x = -3.46 - 0.5 * length * np.cos(np.radians(13.2))
+    assert low_end_x < bunk.center[0] - bunk.half_size[0]  # it overhangs the bunk
+    assert op._collision_ahead(over, down) is None
+    # the watch still sees what stands on the bunk: the same descent onto a stake's top
+    stake = next(b for b in scene.obstacles if b.name == "stake_1")
+    above_stake = (stake.center[0], stake.center[1], stake.center[2] + stake.half_size[2] + 0.2)
+    assert op._collision_ahead(_held_log_view(scene, above_stake, 0.0), down) == "stake_1"
+    # ... and a load lowered onto the frames where no bunk takes it (in front of the gate)
+    gate = next(b for b in scene.obstacles if b.name == "gate")
+    ahead_of_gate = (gate.center[0] + 0.45 + 0.5 * length, 0.0, frame.center[2] + 0.6)
+    seen = op._collision_ahead(_held_log_view(scene, ahead_of_gate, 0.0), down)
+    assert seen in ("rear_frame", "front_frame")
