@@ -28,6 +28,16 @@ references are added to the automation's before the PID controllers.
    already taken back since, out over `ROUNDING` seconds of travel. It reads the tip
    once, as the progress changes segment; what the operator's stick does on the
    segment after that it still does not see, so a push there stays where it put the tip.
+   Along the move it was still blind: the tip, lagging the automation's chord toward the
+   turn of the planner's arc, ran 0.5–0.9 m inside it with nobody at the sticks, toward
+   the forwarder's gate, and the log came within 5 cm of the gate in 17 of 24 blending
+   trials of a seeded dry run and struck it in 5–6. From version 3 it takes back, in the
+   same way, at every segment change the offset from the new segment's line the tip has
+   as the progress comes onto it, not only onto the last. It still reads the tip only at
+   a segment change and stays blind between changes (§6.1.1): the planner's arcs are cut
+   into segments 0.1–0.15 m long, so on them the tip is read every 0.1 m or so of
+   progress, on a long straight segment once; and it takes back a push of the
+   operator's at the next change as it takes back its own drift.
 ``feedback = true`` (§6.1.2): the automation re-aims from where the tip is every period
    (at the same point ahead along the path),
    and it is told the operator's reference, so it does not treat the operator's action as
@@ -81,11 +91,15 @@ SPEC = ModeSpec(
         ),
         ParamSpec(
             name="blend_version",
-            default=2,
+            default=3,
             minimum=1,
-            maximum=2,
+            maximum=3,
             recorded=1,
-            doc="2: without feedback, on a leg's last segment (the descent to the pick or "
+            doc="3: without feedback, at every segment change the automation takes back the "
+            "offset from the new segment's line that the tip had as the progress came onto "
+            "it, read once there (the tip ran 0.5-0.9 m inside the forwarder's arc toward "
+            "its gate with 2); "
+            "2: on a leg's last segment only (the descent to the pick or "
             "place point) the automation takes back the offset from the segment's line "
             "that the tip had as the progress came onto it (the rounded corner's cut); "
             "1: the segment's direction to its end, the cut kept (0.16 m beside the "
@@ -166,6 +180,16 @@ def rejoin(along: np.ndarray, offset: np.ndarray) -> np.ndarray:
     return along - offset
 
 
+def toward(current: np.ndarray, target: np.ndarray, step: float) -> np.ndarray:
+    """``current`` moved toward ``target`` by at most ``step`` (Euclidean; none when
+    ``step`` ≤ 0)."""
+    gap = target - current
+    n = vnorm(gap)
+    if n <= step:
+        return target.copy()
+    return current + gap * (max(step, 0.0) / n) if n > 0 else current.copy()
+
+
 def yield_to_operator(auto: np.ndarray, op: np.ndarray) -> np.ndarray:
     """§6.1.2: per joint the automation gives way by as much as the operator asks for,
     ``sign(a)·max(|a| − |op|, 0)``. Where they agree the sum is then the larger of the
@@ -185,12 +209,17 @@ class Blending:
         self.t_take = float(params["takeover_time"])
         self.t_hand = float(params["handback_time"])
         # blend_version 2 without feedback: the last segment's offset still to take back
-        # (module docstring), and the path it belongs to
-        self.rejoins = int(params["blend_version"]) >= 2 and not self.feedback
+        # (module docstring), and the path it belongs to; from 3 every segment's, and the
+        # segment it belongs to
+        version = int(params["blend_version"])
+        self.rejoins = version >= 2 and not self.feedback
+        self.every_segment = version >= 3
         self._offset = np.zeros(3)
         self._offset_path: np.ndarray | None = None
+        self._offset_segment = -1
+        self._steer = np.zeros(3)  # version 3: the part of the offset being steered out
         self._v_auto = np.zeros(3)  # the tip velocity the automation asked for
-        self._u_last = np.zeros(3)  # the last segment's direction
+        self._u_last = np.zeros(3)  # the direction of the segment being rejoined
         self.profile = SpeedProfile(
             cruise=float(params["speed"]),
             accel=float(params["accel"]),
@@ -217,8 +246,18 @@ class Blending:
         self.alpha = rate_limit(self.alpha, target, auto.dt, self.t_take, self.t_hand)
         if self._offset_path is not None:
             # what the automation's own share of the blend takes back of the offset; the
-            # operator's share is not counted: the automation does not see it
-            self._offset = self._offset + (1.0 - self.alpha) * auto.dt * self._v_last_across()
+            # operator's share is not counted: the automation does not see it. From
+            # version 3 its own share includes the tip motion of the task's swing damping
+            # (`Task.tip_extra`), which it asked for too: uncounted, a damping that acts
+            # on a rest estimate a few cm off walks the tip 0.2-0.35 m off the descent
+            own = self._v_auto
+            if self.every_segment:
+                extra = auto.task.tip_extra(obs)
+                own = own if extra is None else own + extra
+                own = across(own, self._u_last)
+            else:
+                own = self._v_last_across()
+            self._offset = self._offset + (1.0 - self.alpha) * auto.dt * own
         touching = op.deflection > 0
         if touching:
             op_eff = motion
@@ -263,7 +302,7 @@ class Blending:
         else:
             d = ahead - point_at(path, leg.s, cum=cum)  # blind to where the operator put it
             if self.rejoins:
-                d = self._rejoin(d, path, i, obs.tip)
+                d = self._rejoin(d, path, i, obs.tip, speed * auto.dt)
             if i == len(path) - 2 and float((end - obs.tip).dot(end - path[i])) <= 0:
                 d = np.zeros(3)  # past the end of the last segment: stop
         n = vnorm(d)
@@ -271,21 +310,35 @@ class Blending:
         self._v_auto = v
         return self.machine.ik(obs, v)
 
-    def _rejoin(self, d: np.ndarray, path: np.ndarray, i: int, tip: np.ndarray) -> np.ndarray:
+    def _rejoin(
+        self, d: np.ndarray, path: np.ndarray, i: int, tip: np.ndarray, step: float
+    ) -> np.ndarray:
         """blend_version 2: on the last segment of ``path``, the chord ``d`` less the
         offset still to take back; the offset is read from the tip once, as the progress
-        comes onto the segment (a new path: a new leg or a re-plan)."""
-        if i != len(path) - 2:
+        comes onto the segment (a new path: a new leg or a re-plan). From version 3 on
+        segment ``i`` of every one, read as the progress comes onto it; and what is
+        steered out moves toward the offset by at most ``step`` (the travel of one
+        period) per period, so the direction turns onto a new reading no faster than
+        the rounding turns it at a corner: an offset the operator's push left, read at
+        the first change after the hand-back, would otherwise be a step in every
+        joint's reference."""
+        if i != len(path) - 2 and not self.every_segment:
             self._offset_path = None
             return d
         u = path[i + 1] - path[i]
         u = u / vnorm(u)
         self._u_last = u
-        if self._offset_path is not path:
-            self._offset_path = path
+        if self._offset_path is not path or self._offset_segment != i:
+            if self._offset_path is not path:
+                self._steer = np.zeros(3)
+            self._offset_path, self._offset_segment = path, i
             self._offset = across(tip - path[i], u)
-        return rejoin(d, across(self._offset, u))
+        if not self.every_segment:
+            return rejoin(d, across(self._offset, u))
+        self._steer = toward(across(self._steer, u), across(self._offset, u), step)
+        return rejoin(d, self._steer)
 
     def _v_last_across(self) -> np.ndarray:
-        """The automation's asked-for tip velocity across the last segment."""
+        """The automation's asked-for tip velocity across the segment whose offset it is
+        taking back."""
         return across(self._v_auto, self._u_last)

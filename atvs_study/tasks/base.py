@@ -98,6 +98,12 @@ class Task(Protocol):
         claws when the task automates gripping), spec order, zeros elsewhere."""
         ...
 
+    def tip_extra(self, obs: Observation) -> np.ndarray | None:
+        """The tip velocity (m/s, (3,)) inside ``automation_extra`` (a swing damping),
+        None when it adds none: a mode that drives the tip open loop counts it as its
+        own motion (`atvs_study.modes.blending`)."""
+        ...
+
     def replan(
         self, obs: Observation, t: float, *, via: np.ndarray | None = None
     ) -> tuple[Event, ...]: ...

@@ -325,11 +325,9 @@ class WorkCycle:
                 if ff != 0.0:  # (only then: versions before 6 compute as they did)
                     cmd += ff
                 qd[i] = min(max(cmd, -limit), limit)  # np.clip
-        if self.config.swing_damp and state == "to_place" and self.kin is not None:
-            leg = self._leg
-            if leg is not None and leg.phase == "down":
-                q = obs.q[self._tip]
-                qd[self._tip] += self.kin.joint_velocities(q, self._swing_damping(obs))
+        v = self.tip_extra(obs)
+        if v is not None:
+            qd[self._tip] += self.kin.joint_velocities(obs.q[self._tip], v)
         if self.config.automate_grip and self._claw.size:
             for i in self._claw:
                 v = self.spec.joints[i].speed_limit
@@ -342,6 +340,15 @@ class WorkCycle:
                 elif state == "release":
                     qd[i] = v if obs.claw_opening < 0.98 else 0.0
         return qd
+
+    def tip_extra(self, obs: Observation) -> np.ndarray | None:
+        """The tip velocity (m/s, (3,)) `automation_extra` adds now: the swing damping
+        while a held log is lowered into place (`_swing_damping`); None otherwise."""
+        if self.config.swing_damp and self._state == "to_place" and self.kin is not None:
+            leg = self._leg
+            if leg is not None and leg.phase == "down":
+                return self._swing_damping(obs)
+        return None
 
     def _swing_damping(self, obs: Observation) -> np.ndarray:
         """Tip velocity (m/s) toward where the grapple has swung, ``k`` times its offset

@@ -146,15 +146,76 @@ def test_without_feedback_the_load_comes_down_on_the_place_point():
     the segment's direction kept the cut down to the store: the log passed the pole tops
     nearer the pole than the planner's clearance, and the leg, which arrives only within
     ``arrive_tol`` of its end, ended by stalling there. blend_version 2 takes the cut
-    back on the descent; along the move it is as blind as before."""
-    arb, seen = _lowered_into_the_store()
-    cfg = arb.task.config
-    assert seen["off_end"] <= cfg.arrive_tol
-    assert seen["stalled"] < cfg.stall_time  # it arrived, it did not stall
-    assert seen["room"] >= cfg.clearance
-    assert seen["across"] < 1e-9  # blind: along its segment, wherever the tip is
+    back on the descent, along the move it is as blind as before; 3 (below) on every
+    segment."""
+    across = {}
+    for version in (2, 3):
+        arb, seen = _lowered_into_the_store(blend_version=version)
+        cfg = arb.task.config
+        assert seen["off_end"] <= cfg.arrive_tol
+        assert seen["stalled"] < cfg.stall_time  # it arrived, it did not stall
+        assert seen["room"] >= cfg.clearance
+        across[version] = seen["across"]
+    # version 2 is blind along the move: along its segment, wherever the tip is; 3 takes
+    # back each segment's offset as the progress comes onto it
+    assert across[2] < 1e-9 < across[3]
     # recorded trials (blend_version 1) keep the cut
     arb, old = _lowered_into_the_store(blend_version=1)
     assert old["off_end"] > 2 * cfg.arrive_tol
     assert old["stalled"] >= cfg.stall_time
     assert old["room"] < cfg.clearance
+
+
+def _forwarder_carry(blend_version: int) -> dict:
+    """Hands-off blending without feedback on the pilot's (hydraulic) forwarder with
+    ``cycle_version`` 10, the operator working only the claws, up to the release: the
+    tip's largest distance from the planned path over the to_place move, and the held
+    log's least gap to the gate over the carry, measured on the simulation's own geoms
+    (the log's capsule against the gate's box), not on the planner's scene."""
+    import mujoco
+
+    import sims
+    from atvs_study.control.trajectory import closest_point
+
+    system = sims.make("forwarder830-v1", actuators="hydraulic")
+    system.reset(seed=0)
+    arb = arbiter_for(
+        system, "blending", feedback=False, cycle_version=10, blend_version=blend_version
+    )
+    m, d, task = system.model, system.data, arb.task
+    gate = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gate")
+    out = {"dev": 0.0, "gap": np.inf}
+
+    def record(rec) -> bool:
+        o, leg = rec.obs, task.leg
+        if task.phase == "to_place" and o.held and leg is not None:
+            if task.state.endswith(":move"):
+                p, _ = closest_point(leg.path, o.tip, cum=leg.cum)
+                out["dev"] = max(out["dev"], float(np.linalg.norm(o.tip - p)))
+            g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"log{o.held[0]}")
+            radius, half = m.geom_size[g][:2]
+            axis = d.geom_xmat[g].reshape(3, 3)[:, 2]
+            pts = d.geom_xpos[g] + np.linspace(-half, half, 301)[:, None] * axis  # ≤ 1.1 cm
+            local = (pts - d.geom_xpos[gate]) @ d.geom_xmat[gate].reshape(3, 3)
+            outside = np.maximum(np.abs(local) - m.geom_size[gate], 0.0)
+            gap = float(np.linalg.norm(outside, axis=1).min()) - radius - 0.006
+            out["gap"] = min(out["gap"], gap)
+        return task.phase == "release"
+
+    run(system, arb, Scripted(grip_script(arb)), 60.0, until=record)
+    assert task.phase == "release", task.state
+    return {**out, "clearance": task.config.clearance}
+
+
+def test_without_feedback_the_forwarders_log_is_carried_along_the_path_clear_of_the_gate():
+    """s32: blind along the move (blend_version 2), the tip lagged the automation's chord
+    toward the turn of the planner's arc and ran 0.70 m inside it with nobody at the
+    sticks, toward the gate, which the log struck (in a seeded dry run it came within
+    5 cm of the gate in 17 of 24 blending trials). Version 3 takes back each segment's
+    offset as the progress comes onto it: the tip keeps to the path (0.12 m; direct
+    motors 0.16 m, 2: 0.71 m) and the log keeps the planner's clearance to the gate."""
+    new = _forwarder_carry(3)
+    assert new["gap"] >= new["clearance"], new
+    assert new["dev"] <= new["clearance"], new
+    old = _forwarder_carry(2)  # recorded trials keep their blind carry
+    assert old["gap"] < old["clearance"] and old["dev"] > 4 * new["dev"], old

@@ -60,7 +60,7 @@ def test_recorded_defaults_are_what_trials_from_before_a_parameter_ran_with():
     assert mode_spec("replanning").resolve({})["replan_version"] == 2
     assert mode_spec("replanning").recorded_defaults() == {"cycle_version": 1, "replan_version": 1}
     # issue 15: a blending trial recorded before blend_version kept its corner's cut
-    assert mode_spec("blending").resolve({})["blend_version"] == 2
+    assert mode_spec("blending").resolve({})["blend_version"] == 3
     assert mode_spec("blending").recorded_defaults() == {"cycle_version": 1, "blend_version": 1}
     # issue 15: a guidance trial recorded before guide_version pushed the loader's hoist
     # up at the pick point
