@@ -11,7 +11,7 @@ sticks are ignored; the operator can only ``start``, ``interrupt`` and resume wi
 the machine holds still.
 
 ``cycle_version`` (every automated mode; issue 24, "automation worth comparing
-against") is 8 by default. Version 2: a leg lifts off vertically only with a log held or the open
+against") is 10 by default. Version 2: a leg lifts off vertically only with a log held or the open
 claws within the planner's approach height of what lies below them — the first leg of a
 trial starts with the grapple hanging in the air, and its vertical half metre was a
 corner the jerk-limited timing stopped for (0.66 s of the forwarder's cycle) — and the
@@ -71,25 +71,24 @@ off plumb at 7's release was swinging back from past it, not holding still; with
 hydraulic tip ends 0.7 cm from the place point and the release catches 1.21° (7: 1.81°),
 direct motors 0.22° (0.26°). The log's middle is set down by the grip, which the aim does
 not count: 3.3 cm toward the gate with 9 (1.7 cm away from it with 7, by the chase).
-Version 10 (opt-in) times every leg so that a change of speed takes one swing period
-(`atvs_study.control.timing.time_path`'s ``one_period``: the acceleration limit the
-leg's top speed over the period, the joints' own jerk) instead of ramping the
-acceleration over one: a start or stop at 1.5 m/s then takes 2.4 s instead of 4.1 s and
-leaves the grapple as still; and it plans a held log inside the closed claws, not under
+Version 10 (the default since stop 33) times every leg so that a change of speed takes
+one swing period (`atvs_study.control.timing.time_path`'s ``one_period``: the
+acceleration limit the leg's top speed over the period, the joints' own jerk) instead of
+ramping the acceleration over one: a start or stop at 1.5 m/s then takes 2.4 s instead
+of 4.1 s and leaves the grapple as still; and it plans a held log inside the closed claws, not under
 them (`WorkCycle._held_depth`: 0.09 m less to climb over the stakes). The pilot's
 hydraulic forwarder: 23.4 s against a bound of 19.8 s (1.18x; 9: 26.6 s), swing at the
 release 0.33 deg; direct motors 24.3 s (1.24x), but 0.71 deg at the release against 8's
 0.26 deg — the descent is shorter, and the damping, fighting the tracker that holds the
-tip on the path's end, leaves the grapple 2 cm off; the loader 18.8 s (8: 20.4 s).
-Opt-in, not the default: besides that swing, in the seeded dry run of both pilots (stop
-32, `make demo`) its faster motions cost two of the 144 measured forwarder trials in the
-co-driven modes (none with 8): in trajectory the log hung pitched 13-19 deg in the grip
-after 10's quicker speed changes, and the simulated operator's collision watch, which
-extrapolates a load straight down, took its low end past the rear bunk for a collision
-with the frame beneath the bunk and lifted again, 55 times in 150 s; in blending a
-novice's log struck the gate and was set down on a stake (blending's open-loop drift
-inside the arc, which strikes the gate on 8 as well; whether the log then falls onto
-the bunk decides the trial).
+tip on the path's end, leaves the grapple 2 cm off; the loader 18.8 s (8: 20.4 s). The
+default since stop 33: the pilots' forwarder runs the hydraulic drive, where 10 is
+faster and leaves less swing than 8 (the direct motors' 0.71 deg is half of version 1's).
+Of the two co-driven forwarder trials of 144 that timed out with it in stop 32's seeded
+demo (none with 8), the trajectory one was the simulated operator's collision watch
+extrapolating the log, pitched 13-19 deg in the grip after 10's quicker speed changes,
+through the bunk onto the frame beneath it (fixed in the operator model), the blending
+one blending's open-loop drift inside the arc onto the gate, which struck it with 8 as
+well (taken back from `blend_version` 3, `atvs_study.modes.blending`).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.

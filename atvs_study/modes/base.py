@@ -180,13 +180,13 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=8,
+        default=10,
         minimum=1,
         maximum=10,
         recorded=1,
-        doc="10 (opt-in: co-driven forwarder trials time out that do not with 8, and on "
-        "the direct motors more swing is left at the release, 0.71 "
-        "against 0.26 deg): as 9, and every leg changes speed over one swing period "
+        doc="10 (the default; on the direct motors more swing is left at the release, "
+        "0.71 against 8's 0.26 deg, on the pilot's hydraulic drive less, 0.33 against "
+        "1.81): as 9, and every leg changes speed over one swing period "
         "instead of ramping its acceleration over one, and a held log is counted inside "
         "the claws' reach instead of under it (the pilot's forwarder 23.4 s instead of "
         "26.6, 1.18x its bound; direct motors 24.3 s, 1.24x); "

@@ -311,14 +311,9 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
     assert line.startswith("loader2d-v1") and f"{r['ratio']:.2f}" in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 24: with the held log planned at its yaw and its swing damped while it "
-    "is lowered (cycle_version 7, as 8) the hydraulic forwarder's cycle is 26.55 s against a bound "
-    "of 19.77 s (1.34x; the bound is the time-optimal motion along the straight joint move), "
-    "swing at the release 1.8 deg; the opt-in version 10 meets it (below)",
-)
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
+    """The default cycle_version (10) on the pilot's hydraulic forwarder: 23.39 s against a
+    bound of 19.75 s (1.18x; 8: 26.55 s, 1.34x)."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
@@ -332,14 +327,9 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
     assert r["completed"] and r["ratio"] <= automation.GOAL_RATIO
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 24: with the held log planned at its yaw and its swing damped while it "
-    "is lowered (cycle_version 7, as 8) the direct motors' cycle is 26.91 s against a bound of "
-    "19.60 s (1.37x; the time-optimal motion along the straight joint move, jerk dropped); "
-    "the opt-in version 10 meets it (below)",
-)
 def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
+    """The default cycle_version (10) on the direct motors: 24.32 s against 19.61 s
+    (1.24x; 8: 26.91 s, 1.37x)."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
@@ -406,7 +396,7 @@ def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(m
         return automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
 
     r = run()
-    assert r["completed"] and r["mode_params"]["cycle_version"] == 8
+    assert r["completed"] and r["mode_params"]["cycle_version"] == 10
     pilot_condition = automation.condition
 
     def version_1(pilot, name):

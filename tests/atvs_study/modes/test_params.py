@@ -53,7 +53,7 @@ def test_recorded_defaults_are_what_trials_from_before_a_parameter_ran_with():
     """`cycle_version` came after trials were recorded (issue 24): a recording without
     it is re-simulated as version 1, a new trial gets version 7."""
     spec = mode_spec("autonomous")
-    assert spec.resolve({})["cycle_version"] == 8
+    assert spec.resolve({})["cycle_version"] == 10
     assert spec.recorded_defaults() == {"cycle_version": 1}
     assert mode_spec("manual").recorded_defaults() == {}
     # issue 15: a replanning trial recorded before replan_version re-plans between stakes
