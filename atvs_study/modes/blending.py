@@ -37,7 +37,13 @@ references are added to the automation's before the PID controllers.
    a segment change and stays blind between changes (§6.1.1): the planner's arcs are cut
    into segments 0.1–0.15 m long, so on them the tip is read every 0.1 m or so of
    progress, on a long straight segment once; and it takes back a push of the
-   operator's at the next change as it takes back its own drift.
+   operator's at the next change as it takes back its own drift. What it steers out
+   turns onto a new reading no faster than the rounding turns a corner (one period's
+   travel per period), so an offset a push left, read at the first change after the
+   hand-back, is no step in the references. It also counts the task's swing damping
+   while the log is lowered (`Task.tip_extra`) as its own motion: uncounted, the
+   damping of a swing about a rest estimate a few cm off walked the tip 0.2-0.35 m off
+   the descent, and the log came down 0.1 m from the gate.
 ``feedback = true`` (§6.1.2): the automation re-aims from where the tip is every period
    (at the same point ahead along the path),
    and it is told the operator's reference, so it does not treat the operator's action as
