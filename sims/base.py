@@ -171,12 +171,18 @@ class GrappleAxes:
     below the grasp centre (the observed ``grapple_pos``) the claws reach while they
     close — hinged claws swing lower than they hang open, so a grab begins with the
     grasp centre at least this far above the log's support, or the claws dig in.
+    ``hangs_free``: the grapple hangs from the tip free to swing, a pendulum of its hang
+    (the forwarder's passive swing and sway hinges). False: a powered joint holds it in
+    every plane the tip moves in (the loader's head, hinged on its rotator about the
+    normal of the crane's plane): nothing swings, and a held log pitches only as far as
+    the rotator lets it stray from the angle it turns it to.
     """
 
     rotator_axis: Vector3
     grip_axis: Vector3
     log_axis: Vector3 = (1.0, 0.0, 0.0)
     claw_sweep: float = 0.0
+    hangs_free: bool = True
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -90,6 +90,18 @@ with the frame beneath the bunk and lifted again, 55 times in 150 s; in blending
 novice's log struck the gate and was set down on a stake (blending's open-loop drift
 inside the arc, which strikes the gate on 8 as well; whether the log then falls onto
 the bunk decides the trial).
+Version 11 (opt-in) is 10 where the grapple hangs free to swing (the forwarder: the
+same cycle), and where a powered joint holds it (`sims.base.GrappleAxes.hangs_free`:
+the loader's head, hinged on its rotator, 0.15-0.2 deg off plumb over the pilot's
+cycle) it times the legs with no swing period to shape for (10 held the loader's
+acceleration to 0.75 m/s², its 1 m/s top speed over the 1.33 s period of the 0.44 m
+hang) and plans the held log pitched by the rotator's ``yaw_tol`` instead of the free
+grip's ``pitch_tol`` (measured: the rotator keeps it within 0.004 rad of level), 0.045 m
+less to climb over the poles and come down again: the loader's pilot cycle 18.62 s
+against 18.84 (bound 11.72). What is left of the loader's gap is the scene's: over the
+poles between the stores the level log must climb about 1.9 m at the hoist's 0.6 m/s
+and come down again, and no collision-free move under the same limits and clearance
+takes less than 16.9 s (1.44x the obstacle-free bound; notes of issue 24).
 Version 1 is the cycle
 before issue 24; trials recorded without the parameter re-simulate as version 1
 (`ParamSpec.recorded`), trials recorded with it as the version they name.

@@ -182,9 +182,13 @@ AUTOMATION: tuple[ParamSpec, ...] = (
         name="cycle_version",
         default=8,
         minimum=1,
-        maximum=10,
+        maximum=11,
         recorded=1,
-        doc="10 (opt-in: co-driven forwarder trials time out that do not with 8, and on "
+        doc="11 (opt-in): as 10, and where the grapple does not hang free (the loader's, "
+        "which its rotator holds) a leg is timed with no swing period to shape for and "
+        "a held log is planned pitched by the rotator's tolerance, not a free grip's "
+        "(the loader's pilot cycle 18.6 s instead of 18.8; the forwarder as 10); "
+        "10 (opt-in: co-driven forwarder trials time out that do not with 8, and on "
         "the direct motors more swing is left at the release, 0.71 "
         "against 0.26 deg): as 9, and every leg changes speed over one swing period "
         "instead of ramping its acceleration over one, and a held log is counted inside "

@@ -135,6 +135,13 @@ class TaskConfig:
     # acceleration over one (`time_path`'s ``one_period``; the bound is timed as before);
     # False: cycle_version 1 to 9
     one_period: bool = True
+    # where the grapple does not hang free (`GrappleAxes.hangs_free`: the loader's head,
+    # held by its rotator's motor) nothing swings: a leg is timed with no swing period to
+    # shape its speed changes for (the joints' own jerk), and a held log is planned
+    # pitched by no more than ``yaw_tol``, how far the rotator lets it stray from level,
+    # instead of the free grip's ``pitch_tol`` (`_held_depth`); False: cycle_version 1
+    # to 10
+    held_still: bool = True
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -597,7 +604,21 @@ class WorkCycle:
         0.48 m; with a log held every leg climbed those 0.09 m more over the stakes and
         came down them again."""
         cfg = self.config
-        return max(cfg.grapple_below, radius + half * float(np.sin(cfg.pitch_tol)))
+        return max(cfg.grapple_below, radius + half * float(np.sin(self._pitch_tol())))
+
+    def _swings(self) -> bool:
+        """Whether the grapple hangs free to swing (`GrappleAxes.hangs_free`); always
+        before cycle_version 11, which timed and planned every machine as if it did."""
+        return self.frame.hangs_free or not self.config.held_still
+
+    def _pitch_tol(self) -> float:
+        """Rad a held log may pitch in the grip while carried. In a grapple hanging free
+        the log pitches as the grip lets it (``pitch_tol``, measured on the forwarder:
+        up to 8.6°); where a powered joint holds the grapple (the loader's rotator,
+        which turns the log level) only as far as that joint strays from its command,
+        the ``yaw_tol`` the forwarder's commanded yaw is planned with (the loader's pilot
+        cycle, measured: at most 0.0025 rad, the rotator within 0.003 rad of level)."""
+        return self.config.pitch_tol if self._swings() else self.config.yaw_tol
 
     def _oriented(self) -> bool:
         """Whether a held log is planned at its yaw: the task turns it about the vertical
@@ -653,6 +674,20 @@ class WorkCycle:
         s, q, p = joint_path(self.kin, obs.q[self._tip], points)
         cfg = self.config
         hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
+        if not self._swings():
+            # nothing swings (the loader): no period to shape the speed changes over;
+            # the jerk is the joints' own (`time_path`'s ``j_path``), and one_period's
+            # pulses, a period long, would only stretch the corners
+            return time_path(
+                s,
+                q,
+                self._tip_limits(),
+                tip_speed=cfg.tip_speed,
+                tip_accel=cfg.tip_accel,
+                swing=0.0,
+                tip=p,
+                end_aware=cfg.end_aware,
+            )
         return time_path(
             s,
             q,

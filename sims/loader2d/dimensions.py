@@ -76,8 +76,12 @@ def make_spec(*, hydraulic: bool = False) -> SystemSpec:
         structure=Gantry(),
         # the same hand positions as boom-tip control: a gantry's joints *are* the tip's x, z
         joint_sticks=JointSticks(tip=("right_x", "right_y"), rotator="left_x"),
-        # the head turns in the x–z picture, about world −y; a gripped log lies along its x
-        grapple=GrappleAxes(rotator_axis=(0.0, -1.0, 0.0), grip_axis=(1.0, 0.0, 0.0)),
+        # the head turns in the x–z picture, about world −y; a gripped log lies along its x;
+        # the rotator's hinge is the only one the head could swing about, and its motor
+        # holds it (the bench: 0.15° of swing over the pilot's cycle)
+        grapple=GrappleAxes(
+            rotator_axis=(0.0, -1.0, 0.0), grip_axis=(1.0, 0.0, 0.0), hangs_free=False
+        ),
         control_rate=100.0,
         physics_rate=1000.0,
         joints=_joints(hydraulic),

@@ -526,3 +526,82 @@ def test_the_executed_oriented_log_keeps_the_clearance_on_the_hydraulic_drive(ve
     system = sims.make("forwarder830-v1", actuators="hydraulic")
     system.reset(seed=0)
     _assert_the_executed_log_keeps_the_clearance(_executed_place_leg(system, version))
+
+
+def _loader_place_leg(version: int) -> dict:
+    """One autonomous loader cycle up to the release: the to_pick leg's timing, and along
+    the to_place leg the held log's largest pitch, the deepest its box and the claws'
+    tip circles (the simulation's own shapes at their poses) reach below the tip, the
+    depth the leg was planned for (`Carried.below`) and the grapple's largest swing off
+    plumb (the head's tilt)."""
+    from sims.loader2d.dimensions import CLAW_LENGTH, CLAW_TIP_RADIUS
+
+    system = make_system("loader2d-v1")
+    arb = arbiter_for(system, "autonomous", cycle_version=version)
+    task, scene = arb.task, system.scene()
+    tips = list(system._tip_index)  # the claws' tip circles (pymunk shapes)
+    out = {"pitch": 0.0, "log": 0.0, "claws": 0.0, "planned": np.inf, "swing": 0.0}
+
+    def record(rec) -> bool:
+        o, leg = rec.obs, task.leg
+        if "pick" not in out and task.phase == "to_pick" and leg is not None:
+            out["pick"] = leg.timing
+        g = o.grapple_pos - o.tip
+        out["swing"] = max(out["swing"], abs(math.degrees(math.atan2(g[0], -g[2]))))
+        if task.phase == "to_place" and o.held and leg is not None:
+            i = o.held[0]
+            axis = rotate(o.log_quat[i], system.spec.grapple.log_axis)  # in the x-z plane
+            up = np.array([-axis[2], 0.0, axis[0]])
+            half, r = 0.5 * scene.log_length[i], scene.log_radius[i]
+            low = min(
+                float((o.log_pos[i] + a * half * axis + b * r * up)[2])
+                for a in (-1.0, 1.0)
+                for b in (-1.0, 1.0)
+            )
+            out["pitch"] = max(out["pitch"], abs(math.asin(float(axis[2]))))
+            out["log"] = max(out["log"], float(o.tip[2]) - low)
+            for s in tips:
+                y = s.body.local_to_world((0.0, -CLAW_LENGTH)).y - CLAW_TIP_RADIUS
+                out["claws"] = max(out["claws"], float(o.tip[2]) - y)
+            out["planned"] = min(out["planned"], leg.body.below)
+            out["half"], out["r"], out["hang"] = half, r, float(np.linalg.norm(g))
+        return task.phase == "release"
+
+    recs = run(system, arb, Scripted(), 60.0, until=record)
+    assert task.phase == "release"
+    out["t"] = recs[-1].t
+    out["config"] = task.config
+    return out
+
+
+def test_a_grapple_its_rotator_holds_is_timed_and_planned_without_a_swing():
+    """cycle_version 11: the loader's head hangs on its rotator's hinge, the one axis it
+    could swing about, and the rotator's motor holds it (`GrappleAxes.hangs_free`), so
+    nothing swings: its legs are timed to the joints' and the tip's limits alone, where
+    10 held the acceleration to the top speed over the swing period of the 0.44 m hang
+    (one_period), and the held log, which the rotator keeps level, is planned pitched by
+    no more than the rotator's ``yaw_tol``, not the free grip's ``pitch_tol``. Held to
+    the simulation: the executed log pitches within ``yaw_tol``, log and claws (their
+    shapes) stay within the planned depth, the grapple does not swing, and the depth
+    dropped is the pitch allowance's closed form; the cycle is quicker."""
+    import sims
+    from atvs_study.control.timing import swing_period
+
+    assert not sims.make("loader2d-v1").spec.grapple.hangs_free
+    assert sims.make("forwarder830-v1").spec.grapple.hangs_free
+    old, new = _loader_place_leg(10), _loader_place_leg(11)
+    cfg = new["config"]
+    # timing: 10's acceleration limit was the leg's top speed (the trolley's 1 m/s) over
+    # the hang's swing period; 11's is the tip's own cap (the joints allow more)
+    assert old["pick"].accel == pytest.approx(1.0 / swing_period(old["hang"]), rel=1e-3)
+    assert new["pick"].accel == pytest.approx(cfg.tip_accel)
+    # the plan's premise: the rotator holds the log level within yaw_tol
+    assert new["pitch"] <= cfg.yaw_tol
+    for r in (old, new):
+        assert max(r["log"], r["claws"]) <= r["planned"]
+        assert r["swing"] < 0.5  # degrees: the head does not swing
+    pitch = lambda tol: new["r"] + new["half"] * math.sin(tol)  # noqa: E731
+    dropped = pitch(cfg.pitch_tol) - max(cfg.grapple_below, pitch(cfg.yaw_tol))
+    assert dropped > 0.04
+    assert old["planned"] - new["planned"] == pytest.approx(dropped, abs=1e-3)
+    assert new["t"] < old["t"] - 0.1
