@@ -180,13 +180,17 @@ AUTOMATION: tuple[ParamSpec, ...] = (
     ),
     ParamSpec(
         name="cycle_version",
-        default=10,
+        default=11,
         minimum=1,
-        maximum=10,
+        maximum=11,
         recorded=1,
-        doc="10 (the default; on the direct motors more swing is left at the release, "
+        doc="11 (the default): as 10, and where the grapple does not hang free (the "
+        "loader's, which its rotator holds) a leg is timed with no swing period to shape "
+        "for and a held log is planned pitched by the rotator's tolerance, not a free "
+        "grip's (the loader's pilot cycle 18.6 s instead of 18.8; the forwarder as 10); "
+        "10: on the direct motors more swing is left at the release, "
         "0.71 against 8's 0.26 deg, on the pilot's hydraulic drive less, 0.33 against "
-        "1.81): as 9, and every leg changes speed over one swing period "
+        "1.81; as 9, and every leg changes speed over one swing period "
         "instead of ramping its acceleration over one, and a held log is counted inside "
         "the claws' reach instead of under it (the pilot's forwarder 23.4 s instead of "
         "26.6, 1.18x its bound; direct motors 24.3 s, 1.24x); "

@@ -312,7 +312,7 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
 
 
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
-    """The default cycle_version (10) on the pilot's hydraulic forwarder: 23.39 s against a
+    """The default cycle_version (11; on the forwarder as 10) on the pilot's hydraulic forwarder: 23.39 s against a
     bound of 19.75 s (1.18x; 8: 26.55 s, 1.34x)."""
     import sims
     from atvs_study.bench import automation
@@ -328,7 +328,7 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
 
 
 def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
-    """The default cycle_version (10) on the direct motors: 24.32 s against 19.61 s
+    """The default cycle_version (11; on the forwarder as 10) on the direct motors: 24.32 s against 19.61 s
     (1.24x; 8: 26.91 s, 1.37x)."""
     import sims
     from atvs_study.bench import automation
@@ -396,7 +396,7 @@ def test_the_forwarders_cycle_on_the_direct_motors_beats_version_1_which_stays(m
         return automation.bench_automation(system, BenchConfig(), Progress(1, enabled=False))
 
     r = run()
-    assert r["completed"] and r["mode_params"]["cycle_version"] == 10
+    assert r["completed"] and r["mode_params"]["cycle_version"] == 11
     pilot_condition = automation.condition
 
     def version_1(pilot, name):
