@@ -80,20 +80,22 @@ them (`WorkCycle._held_depth`: 0.09 m less to climb over the stakes). The pilot'
 hydraulic forwarder: 23.4 s against a bound of 19.8 s (1.18x; 9: 26.6 s), swing at the
 release 0.33 deg; direct motors 24.3 s (1.24x), but 0.71 deg at the release against 8's
 0.26 deg — the descent is shorter, and the damping, fighting the tracker that holds the
-tip on the path's end, leaves the grapple 2 cm off; the loader 18.8 s (8: 20.4 s). The
-default since stop 33: the pilots' forwarder runs the hydraulic drive, where 10 is
-faster and leaves less swing than 8 (the direct motors' 0.71 deg is half of version 1's).
-Of the two co-driven forwarder trials of 144 that timed out with it in stop 32's seeded
+tip on the path's end, leaves the grapple 2 cm off; the loader 18.8 s (8: 20.4 s). On the
+forwarder it is the default since stop 33 (as 11): the pilots' forwarder runs the
+hydraulic drive, where 10 is faster and leaves less swing than 8 (the direct motors'
+0.71 deg is half of version 1's). Of the two co-driven forwarder trials of 144 that
+timed out with it in stop 32's seeded
 demo (none with 8), the trajectory one was the simulated operator's collision watch
 extrapolating the log, pitched 13-19 deg in the grip after 10's quicker speed changes,
 through the bunk onto the frame beneath it (fixed in the operator model), the blending
 one blending's open-loop drift inside the arc onto the gate, which struck it with 8 as
 well (taken back from `blend_version` 3, `atvs_study.modes.blending`).
-Version 11 (the default since stop 33) is 10 where the grapple hangs free to swing (the forwarder: the
-same cycle), and where a powered joint holds it (`sims.base.GrappleAxes.hangs_free`:
-the loader's head, hinged on its rotator, 0.15-0.2 deg off plumb over the pilot's
-cycle) it times the legs with no swing period to shape for (10 held the loader's
-acceleration to 0.75 m/s², its 1 m/s top speed over the 1.33 s period of the 0.44 m
+Version 11 (the default since stop 33) is 10 where the grapple hangs free to swing
+(the forwarder: the same cycle), and where a powered joint holds it
+(`sims.base.GrappleAxes.hangs_free`: the loader's head, hinged on its rotator,
+0.15-0.2 deg off plumb over the pilot's cycle) it times the legs with no swing period to
+shape for (10 held the loader's acceleration to 0.75 m/s², its 1 m/s top speed over the
+1.33 s period of the 0.44 m
 hang) and plans the held log pitched by the rotator's ``yaw_tol`` instead of the free
 grip's ``pitch_tol`` (measured: the rotator keeps it within 0.004 rad of level), 0.045 m
 less to climb over the poles and come down again: the loader's pilot cycle 18.62 s

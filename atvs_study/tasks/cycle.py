@@ -681,30 +681,20 @@ class WorkCycle:
         s, q, p = joint_path(self.kin, obs.q[self._tip], points)
         cfg = self.config
         hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
-        if not self._swings():
-            # nothing swings (the loader): no period to shape the speed changes over;
-            # the jerk is the joints' own (`time_path`'s ``j_path``), and one_period's
-            # pulses, a period long, would only stretch the corners
-            return time_path(
-                s,
-                q,
-                self._tip_limits(),
-                tip_speed=cfg.tip_speed,
-                tip_accel=cfg.tip_accel,
-                swing=0.0,
-                tip=p,
-                end_aware=cfg.end_aware,
-            )
+        # where nothing swings (the loader) there is no period to shape the speed changes
+        # over: the jerk is the joints' own (`time_path`'s ``j_path``), and one_period's
+        # pulses, a period long, would only stretch the corners
+        swings = self._swings()
         return time_path(
             s,
             q,
             self._tip_limits(),
             tip_speed=cfg.tip_speed,
             tip_accel=cfg.tip_accel,
-            swing=swing_period(hang),
+            swing=swing_period(hang) if swings else 0.0,
             tip=p,
             end_aware=cfg.end_aware,
-            one_period=cfg.one_period,
+            one_period=cfg.one_period and swings,
         )
 
     def _lead_time(self) -> float:

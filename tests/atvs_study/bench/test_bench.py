@@ -312,8 +312,8 @@ def test_the_automation_section_measures_one_cycle_against_the_sum_of_its_bounds
 
 
 def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
-    """The default cycle_version (11; on the forwarder as 10) on the pilot's hydraulic forwarder: 23.39 s against a
-    bound of 19.75 s (1.18x; 8: 26.55 s, 1.34x)."""
+    """The default cycle_version (11; on the forwarder as 10) on the pilot's hydraulic
+    forwarder: 23.39 s against a bound of 19.75 s (1.18x; 8: 26.55 s, 1.34x)."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
@@ -328,8 +328,8 @@ def test_the_pilot_forwarders_cycle_meets_the_issue_24_goal():
 
 
 def test_the_forwarders_cycle_on_the_direct_motors_meets_the_issue_24_goal():
-    """The default cycle_version (11; on the forwarder as 10) on the direct motors: 24.32 s against 19.61 s
-    (1.24x; 8: 26.91 s, 1.37x)."""
+    """The default cycle_version (11; on the forwarder as 10) on the direct motors: 24.32 s
+    against 19.61 s (1.24x; 8: 26.91 s, 1.37x)."""
     import sims
     from atvs_study.bench import automation
     from atvs_study.bench.config import Progress
