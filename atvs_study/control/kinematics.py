@@ -32,7 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
-from atvs_study.control.jit import jitable, kernel, objmode
+from sims.jit import jitable, kernel, objmode
 
 
 class CraneDimensions(Protocol):

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from atvs_study.control.jit import jitable, kernel
+from sims.jit import jitable, kernel
 
 
 def smoothed(s: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:

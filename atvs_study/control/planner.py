@@ -53,9 +53,9 @@ from functools import cached_property
 
 import numpy as np
 
-from atvs_study.control.jit import jitable, kernel
 from atvs_study.control.trajectory import Segments, arc_lengths, segments
 from sims.base import Box, Scene
+from sims.jit import jitable, kernel
 
 _EPS = 1e-3  # corners sit this far outside the grown boxes, so face-hugging edges are free
 
@@ -845,7 +845,7 @@ def _thin(pts, tol, lo, hi):
     ``i..j`` is split at its farthest interior point from its chord (the first of
     equal ones), the distance ‖rel × unit‖ with the sums in numpy's order (the
     vectorised version this replaced; the tests hold it to that). Compiled: a re-plan
-    thins every period while an operator co-drives (`atvs_study.control.jit`)."""
+    thins every period while an operator co-drives (`sims.jit`)."""
     n = pts.shape[0]
     keep = np.zeros(n, dtype=np.bool_)
     keep[0] = keep[n - 1] = True

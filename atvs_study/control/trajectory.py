@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atvs_study.control.jit import jitable, kernel
+from sims.jit import jitable, kernel
 
 
 def arc_lengths(path: np.ndarray) -> np.ndarray:

@@ -25,7 +25,6 @@ from dataclasses import replace
 import numpy as np
 
 from atvs_study.command import Command, Event
-from atvs_study.control import jit
 from atvs_study.control.tip import TipKinematics, make_kinematics
 from atvs_study.control.trajectory import clamp
 from atvs_study.goal import TaskGoal
@@ -36,6 +35,7 @@ from atvs_study.modes.stick_layout import StickLayout
 from atvs_study.operators.base import BUTTONS, OperatorInput
 from atvs_study.operators.brief import ModeBrief
 from atvs_study.tasks.cycle import TaskConfig, WorkCycle
+from sims import jit
 from sims.base import Observation, System
 
 _START = BUTTONS.index("start")

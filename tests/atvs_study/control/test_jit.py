@@ -1,4 +1,4 @@
-"""When the compiled kernels load (`atvs_study.control.jit`): not for a command that never
+"""When the compiled kernels load (`sims.jit`): not for a command that never
 plans, and before a trial's first control period for one that does.
 
 Each check runs in a fresh interpreter, since this test process may have loaded numba
@@ -54,7 +54,7 @@ def test_building_a_trial_loads_every_kernel() -> None:
     out = _run(
         "import sys\n"
         "import sims\n"
-        "from atvs_study.control import jit\n"
+        "from sims import jit\n"
         "from atvs_study.goal import TaskGoal\n"
         "from atvs_study.modes import make_arbiter\n"
         "system = sims.make('loader2d-v1')\n"
@@ -72,7 +72,7 @@ def test_building_a_trial_loads_every_kernel() -> None:
 
 def test_kernels_of_a_module_imported_after_the_load_compile_as_it_is_imported() -> None:
     out = _run(
-        "from atvs_study.control import jit\n"
+        "from sims import jit\n"
         "jit.load()\n"
         "import numpy as np\n"
         "from atvs_study.control import path_caps, planner, timing\n"
@@ -89,7 +89,7 @@ def test_no_kernel_shares_its_module_with_ruckig() -> None:
     # (nanobind) objects among them outlive nanobind's check at exit, which prints
     # "nanobind: leaked ..." after every run that timed a path (`path_caps`)
     import atvs_study.modes  # noqa: F401  (every kernel module)
-    from atvs_study.control import jit
+    from sims import jit
 
     for k in jit._kernels:
         held = {type(v).__module__ for v in k.py_func.__globals__.values()}

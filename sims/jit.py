@@ -3,7 +3,11 @@
 A re-plan walks its whole path through the IK and thins it against the obstacles
 within one control period, dozens of times a second when an operator co-drives
 (`atvs_study.modes.replanning`); in Python those loops cost several times the physics.
-The few functions that earn it are compiled with numba, under four rules:
+The hydraulic drive runs its valve line and velocity source on every physics substep
+(`sims.motors`), where a handful of numpy calls on a few joints cost as much as the
+step itself. The module lives in ``sims`` because both packages compile kernels and
+``sims`` may not import the study (DESIGN.md). The few functions that earn it are
+compiled with numba, under four rules:
 
 * **Bit for bit the Python they replace.** No ``fastmath`` (it would let LLVM reorder
   sums and fuse multiply-adds), every sum written in the order numpy or Python adds it,
