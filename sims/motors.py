@@ -11,8 +11,10 @@ valve-controlled cylinders: a transport dead time, a first-order valve (spool) l
 a flow limit on joint speed.
 
 Everything is vectorised over joints so that one call per physics substep serves a
-whole machine. A drive is evaluated on every substep from the current joint speed
-while the control signal is held for the control period (DESIGN.md, one step).
+whole machine; the hydraulic drive's per-substep laws are compiled kernels (`sims.jit`),
+since on a few joints numpy's cost per call was the whole cost. A drive is evaluated on
+every substep from the current joint speed while the control signal is held for the
+control period (DESIGN.md, one step).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from sims import jit
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -217,7 +221,7 @@ class HydraulicDrive:
     def __init__(self, params: Sequence[HydraulicParams], dt: float) -> None:
         n = len(params)
         self.dt = dt
-        self.delay_steps = np.array([round(p.dead_time / dt) for p in params], dtype=int)
+        self.delay_steps = np.array([round(p.dead_time / dt) for p in params], dtype=np.int64)
         self._buffer = np.zeros((int(self.delay_steps.max(initial=0)) + 1, n))
         self._head = 0
         self._alpha = np.array([1.0 - np.exp(-dt / p.valve_lag) for p in params])
@@ -225,69 +229,108 @@ class HydraulicDrive:
         self.effort_max = np.array([p.effort_max for p in params])
         self.u_max = np.array([p.u_max for p in params])
         self._band = np.array([p.stiffness_band * p.speed_limit for p in params])
-        self._columns = np.arange(n)
-        self._k = np.zeros((0, 1), dtype=int)
+        # joint j's speed is speed[j] in `effort_toward` (a machine's own index elsewhere)
+        self._columns = np.arange(n, dtype=np.int64)
         self.spool = np.zeros(n)
-
-    def delayed(self, u: np.ndarray) -> np.ndarray:
-        """Push ``u`` into the dead-time line and return what leaves it this substep."""
-        size = len(self._buffer)
-        self._buffer[self._head] = u
-        out = self._buffer[(self._head - self.delay_steps) % size, self._columns]
-        self._head = (self._head + 1) % size
-        return out
 
     def advance(self, u: np.ndarray, substeps: int) -> np.ndarray:
         """Hold ``u`` for ``substeps`` substeps; return each substep's speed target.
 
         The dead-time line and the spool do not depend on the joint speed, so a whole
-        control period can be run ahead in a few vector operations. Row ``k`` of the
-        result (shape ``(substeps, n)``) is ``spool·speed_limit`` after substep ``k``;
-        `effort_toward` turns it and the then-current speed into the effort. The state
-        afterwards, and every effort, equal ``substeps`` calls of `effort` bit for bit.
+        control period is run ahead in one call (`_valve_line`). Row ``k`` of the result
+        (shape ``(substeps, n)``) is ``spool·speed_limit`` after substep ``k``;
+        `effort_toward` (or `velocity_source` in place) turns it and the then-current
+        speed into the effort. The state afterwards, and every effort, equal
+        ``substeps`` calls of `effort` bit for bit.
         """
-        u = np.asarray(u, dtype=float)
-        k = self._substep_column(substeps)
-        size = len(self._buffer)
-        # Substep k reads what was pushed delay_steps substeps before it: this period's u
-        # once k reaches the delay, otherwise a row pushed in an earlier period (never one
-        # this period overwrites first, since the line is longer than any delay).
-        rows = (self._head + k - self.delay_steps) % size
-        delayed = np.where(k >= self.delay_steps, u, self._buffer[rows, self._columns])
-        self._buffer[(self._head + k[:, 0]) % size] = u
-        self._head = (self._head + substeps) % size
-        command = np.minimum(np.maximum(delayed / self.u_max, -1.0), 1.0)
-        # The spool lag, row by row in place: out[k] = s + α·(c_k − s) with s = out[k−1].
-        out = np.empty_like(command)
-        alpha, prev = self._alpha, self.spool
-        for row, c in zip(out, command, strict=True):
-            np.subtract(c, prev, out=row)
-            row *= alpha
-            row += prev
-            prev = row
-        self.spool[:] = prev
-        out *= self.speed_limit
+        u = np.ascontiguousarray(u, dtype=float)
+        out = np.empty((substeps, len(u)))
+        self._head = _valve_line(
+            u,
+            self._buffer,
+            self._head,
+            self.delay_steps,
+            self.u_max,
+            self._alpha,
+            self.speed_limit,
+            self.spool,
+            out,
+        )
         return out
 
     def effort_toward(self, target: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """The stiff velocity source: push ``speed`` toward ``target``, saturate at the relief."""
-        e = (target - speed) / self._band
-        np.minimum(e, 1.0, out=e)
-        np.maximum(e, -1.0, out=e)
-        e *= self.effort_max
+        speed = np.ascontiguousarray(speed, dtype=float)
+        e = np.empty(len(speed))
+        velocity_source(
+            np.ascontiguousarray(target, dtype=float),
+            speed,
+            self._columns,
+            self._band,
+            self.effort_max,
+            e,
+        )
         return e
 
     def effort(self, u: np.ndarray, speed: np.ndarray) -> np.ndarray:
         return self.effort_toward(self.advance(u, 1)[0], speed)
 
-    def _substep_column(self, substeps: int) -> np.ndarray:
-        # arange(substeps) as a column, cached: a period's substep count rarely changes
-        k = self._k
-        if len(k) != substeps:
-            k = self._k = np.arange(substeps)[:, None]
-        return k
-
     def reset(self) -> None:
         self._buffer[:] = 0.0
         self._head = 0
         self.spool[:] = 0.0
+
+
+# The drive's two per-substep laws as kernels (`sims.jit`): on a machine's handful of
+# joints numpy's per-call cost was the whole cost, ≈ 30 µs a control period on the
+# forwarder. Both are written element by element in numpy's order of operations, and
+# clip as np.minimum/np.maximum do (a NaN stays NaN), so they give the same floats.
+
+
+@jit.kernel(
+    "int64(float64[::1], float64[:, ::1], int64, int64[::1], float64[::1], float64[::1],"
+    " float64[::1], float64[::1], float64[:, ::1])"
+)
+def _valve_line(u, buffer, head, delay_steps, u_max, alpha, speed_limit, spool, out):
+    """Run the dead-time line and the spool lag ``len(out)`` substeps with ``u`` held:
+    row ``k`` of ``out`` is the speed target ``spool·speed_limit`` after substep ``k``;
+    ``buffer`` (the line, one row a substep) and ``spool`` are updated in place, and
+    the line's next head is returned.
+
+    Per substep ``u`` enters the line at ``head`` and the spool is commanded with what
+    entered ``delay_steps`` substeps before (this substep's ``u`` when the delay is 0),
+    as a fraction of the full opening ``u_max``, clipped to ±1; the spool follows by the
+    exact discretisation of its first-order lag, ``s ← s + α·(c − s)``."""
+    size = buffer.shape[0]
+    n = u.shape[0]
+    for k in range(out.shape[0]):
+        for j in range(n):
+            buffer[head, j] = u[j]
+        for j in range(n):
+            c = buffer[(head - delay_steps[j]) % size, j] / u_max[j]
+            if c < -1.0:
+                c = -1.0
+            if c > 1.0:
+                c = 1.0
+            s = spool[j]
+            s = (c - s) * alpha[j] + s
+            spool[j] = s
+            out[k, j] = s * speed_limit[j]
+        head = (head + 1) % size
+    return head
+
+
+@jit.kernel(
+    "void(float64[::1], float64[::1], int64[::1], float64[::1], float64[::1], float64[::1])"
+)
+def velocity_source(target, qvel, dof, band, effort_max, effort):
+    """The stiff velocity source into ``effort``: joint ``j`` (speed ``qvel[dof[j]]``) is
+    pushed toward ``target[j]`` with ``(target − speed)/band``, saturated at ±1 of its
+    relief-limited ``effort_max``."""
+    for j in range(target.shape[0]):
+        e = (target[j] - qvel[dof[j]]) / band[j]
+        if e > 1.0:
+            e = 1.0
+        if e < -1.0:
+            e = -1.0
+        effort[j] = e * effort_max[j]

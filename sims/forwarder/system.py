@@ -38,6 +38,7 @@ from sims.motors import (
     HydraulicDrive,
     MotorDrive,
     stable_band,
+    velocity_source,
 )
 
 # Geoms whose contacts with a log or the grapple are reported (the rest are internal).
@@ -151,7 +152,7 @@ class Forwarder830:
         joint_of = {n: ("claw_l" if n == "claw" else n) for n in ACTUATED}
         ids = [m.joint(joint_of[j.name]).id for j in self.spec.joints]
         self._qadr = np.array([m.jnt_qposadr[i] for i in ids])
-        self._dof = np.array([m.jnt_dofadr[i] for i in ids])
+        self._dof = np.array([m.jnt_dofadr[i] for i in ids], dtype=np.int64)
         assert [m.actuator(i).name for i in range(m.nu)] == list(self.spec.joint_names)
         self._tip = m.site("tip").id
         self._grapple_site = m.site("grapple").id
@@ -370,16 +371,11 @@ class Forwarder830:
             drive = self.drive
             assert isinstance(drive, HydraulicDrive)
             # The valve line and spool run ahead for the period (they do not depend on
-            # the joint speeds); per substep only the velocity-source law remains, the
-            # operations of `HydraulicDrive.effort_toward` written into ctrl in place.
+            # the joint speeds); per substep only the velocity-source law remains,
+            # written into ctrl in place by the drive's kernel.
             band, e_max = drive._band, drive.effort_max
             for target in drive.advance(self._u, substeps):
-                np.take(qvel, dof, out=buf)
-                np.subtract(target, buf, out=buf)
-                buf /= band
-                np.minimum(buf, 1.0, out=buf)
-                np.maximum(buf, -1.0, out=buf)
-                np.multiply(buf, e_max, out=ctrl)
+                velocity_source(target, qvel, dof, band, e_max, ctrl)
                 mujoco.mj_step(m, d)
                 if watch:
                     self._see_claws()

@@ -100,3 +100,88 @@ def test_hydraulic_reset_clears_the_line():
     drive.reset()
     assert drive.spool[0] == 0.0
     assert float(drive.effort(np.array([0.0]), np.zeros(1))[0]) == 0.0
+
+
+class _NumpyDrive:
+    """The drive's valve line, spool and velocity source as numpy ran them before the
+    kernels (`sims.motors._valve_line`, `velocity_source`): the reference they must
+    equal bit for bit, so recorded trials re-simulate exactly."""
+
+    def __init__(self, params, dt):
+        n = len(params)
+        self.delay_steps = np.array([round(p.dead_time / dt) for p in params], dtype=int)
+        self.buffer = np.zeros((int(self.delay_steps.max(initial=0)) + 1, n))
+        self.head = 0
+        self.alpha = np.array([1.0 - np.exp(-dt / p.valve_lag) for p in params])
+        self.speed_limit = np.array([p.speed_limit for p in params])
+        self.effort_max = np.array([p.effort_max for p in params])
+        self.u_max = np.array([p.u_max for p in params])
+        self.band = np.array([p.stiffness_band * p.speed_limit for p in params])
+        self.columns = np.arange(n)
+        self.spool = np.zeros(n)
+
+    def advance(self, u, substeps):
+        k = np.arange(substeps)[:, None]
+        size = len(self.buffer)
+        rows = (self.head + k - self.delay_steps) % size
+        delayed = np.where(k >= self.delay_steps, u, self.buffer[rows, self.columns])
+        self.buffer[(self.head + k[:, 0]) % size] = u
+        self.head = (self.head + substeps) % size
+        command = np.minimum(np.maximum(delayed / self.u_max, -1.0), 1.0)
+        out = np.empty_like(command)
+        prev = self.spool
+        for row, c in zip(out, command, strict=True):
+            np.subtract(c, prev, out=row)
+            row *= self.alpha
+            row += prev
+            prev = row
+        self.spool[:] = prev
+        return out * self.speed_limit
+
+    def effort_toward(self, target, speed):
+        e = (target - speed) / self.band
+        np.minimum(e, 1.0, out=e)
+        np.maximum(e, -1.0, out=e)
+        return e * self.effort_max
+
+
+def _awkward(rng, n, scale):
+    # values around the clip bounds and beyond, exact ±0 and ±1 after scaling, a NaN
+    x = rng.normal(0.0, scale, n)
+    pick = rng.random(n)
+    x[pick < 0.1] = 0.0
+    x[(pick >= 0.1) & (pick < 0.15)] = -0.0
+    x[(pick >= 0.15) & (pick < 0.2)] = scale * rng.choice([-1.0, 1.0])
+    x[(pick >= 0.2) & (pick < 0.21)] = np.nan
+    return x
+
+
+def test_hydraulic_kernels_equal_the_numpy_drive_bit_for_bit():
+    rng = np.random.default_rng(21)
+    for case in range(120):
+        n = int(rng.integers(1, 8))
+        dt = float(rng.choice([1e-3, 2e-3, 4e-3, 0.01]))
+        params = [
+            HydraulicParams(
+                dead_time=float(rng.choice([0.0, dt, rng.uniform(0.0, 0.12)])),
+                valve_lag=float(rng.uniform(0.005, 0.2)),
+                speed_limit=float(rng.uniform(0.1, 2.0)),
+                effort_max=float(rng.uniform(1e2, 1e5)),
+                u_max=float(rng.uniform(0.2, 3.0)),
+                stiffness_band=float(rng.uniform(0.05, 1.0)),
+            )
+            for _ in range(n)
+        ]
+        drive, ref = HydraulicDrive(params, dt), _NumpyDrive(params, dt)
+        poisoned = case % 10 == 0  # a NaN in the line stays there: only some cases
+        for _ in range(40):
+            u = _awkward(rng, n, 2.0) if poisoned else rng.normal(0.0, 2.0, n)
+            substeps = int(rng.choice([1, 2, 5, 8, int(rng.integers(1, 60))]))
+            got, want = drive.advance(u, substeps), ref.advance(u, substeps)
+            assert got.tobytes() == want.tobytes(), case
+            assert drive.spool.tobytes() == ref.spool.tobytes(), case
+            speed = _awkward(rng, n, 1.5)
+            for target in got:
+                e = drive.effort_toward(target, speed)
+                assert e.tobytes() == ref.effort_toward(target, speed).tobytes(), case
+        assert drive._buffer.tobytes() == ref.buffer.tobytes() and drive._head == ref.head
