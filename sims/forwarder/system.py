@@ -20,6 +20,7 @@ import math
 import mujoco
 import numpy as np
 
+from sims import motors
 from sims.actuation import RECORDED_DEFAULT, JointOverrides, check_actuators, with_overrides
 from sims.base import (
     Box,
@@ -38,7 +39,6 @@ from sims.motors import (
     HydraulicDrive,
     MotorDrive,
     stable_band,
-    velocity_source,
 )
 
 # Geoms whose contacts with a log or the grapple are reported (the rest are internal).
@@ -372,10 +372,11 @@ class Forwarder830:
             assert isinstance(drive, HydraulicDrive)
             # The valve line and spool run ahead for the period (they do not depend on
             # the joint speeds); per substep only the velocity-source law remains,
-            # written into ctrl in place by the drive's kernel.
-            band, e_max = drive._band, drive.effort_max
+            # written into ctrl in place by the drive's kernel (read from its module
+            # here: once compiled, that name is the compiled function, `sims.jit`).
+            band, e_max, law = drive._band, drive.effort_max, motors.velocity_source
             for target in drive.advance(self._u, substeps):
-                velocity_source(target, qvel, dof, band, e_max, ctrl)
+                law(target, qvel, dof, band, e_max, ctrl)
                 mujoco.mj_step(m, d)
                 if watch:
                     self._see_claws()
