@@ -42,6 +42,7 @@ from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from atvs_study.control.path_caps import derivatives, smoothed, speed_cap
 from atvs_study.control.tip import TipKinematics
+from atvs_study.control.trajectory import arc_lengths
 from sims.base import JointSpec
 
 GRAVITY = 9.81
@@ -95,16 +96,22 @@ def swing_period(hang: float) -> float:
 
 
 def joint_path(
-    kin: TipKinematics, q0: np.ndarray, points: np.ndarray, *, step: float = 0.2
+    kin: TipKinematics,
+    q0: np.ndarray,
+    points: np.ndarray,
+    *,
+    step: float = 0.2,
+    cum: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The path resampled every ``step`` metres of arc length, and the TIP joint
     positions that follow it from ``q0`` through the machine's own IK (one corrective
     IK step per sample from the last reached configuration, which also takes up the
     error the previous step left, so the redundancy is resolved as the tracker
     resolves it; `TipKinematics.walk`). Returns ``(s, q, p)``: (n,), (n, n_tip) and the
-    tip's samples (n, 3)."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    cum = np.concatenate(([0.0], np.cumsum(seg)))
+    tip's samples (n, 3). ``cum``: the points' `arc_lengths` where the caller has them
+    (a `Plan` keeps its own, `Plan.cum`)."""
+    if cum is None:
+        cum = arc_lengths(points)
     total = float(cum[-1])
     n = max(2, math.ceil(total / step) + 1)
     s = np.linspace(0.0, total, n)

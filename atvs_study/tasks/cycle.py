@@ -458,7 +458,7 @@ class WorkCycle:
             # a re-plan continues the leg: a new path that starts with a short climb (the
             # tip at the top of its reach, re-planned every period) does not put a leg
             # that is already moving back into `up`
-            phase=_forward(leg.phase, _phase(plan.points, 0.0)),
+            phase=_forward(leg.phase, _phase(plan.points, 0.0, plan.cum)),
             timing=timing,
             speed=leg.speed,
             accel=leg.accel,
@@ -492,7 +492,7 @@ class WorkCycle:
             plan = self.planner.plan_via(
                 obs.tip, via, leg.target, leg.body, slew=slew, lift_off=False
             )
-        return plan, self._time(plan.points, obs)
+        return plan, self._time(plan, obs)
 
     # -- internals ---------------------------------------------------------------------
     def _state_event(self, t: float) -> Event:
@@ -577,8 +577,8 @@ class WorkCycle:
             plan=plan,
             body=body,
             version=self._versions,
-            phase=_phase(plan.points, 0.0),
-            timing=self._time(plan.points, obs),
+            phase=_phase(plan.points, 0.0, plan.cum),
+            timing=self._time(plan, obs),
         )
 
     def _held_depth(self, radius: float, half: float) -> float:
@@ -645,12 +645,14 @@ class WorkCycle:
                 below.append(float(p[2]) + self._radius(i))
         return lowest - max(below) < self.planner.config.approach
 
-    def _time(self, points: np.ndarray, obs: Observation) -> PathTiming | None:
-        """The path timed to the joints' limits from the configuration now (None without
-        the machine's kinematics)."""
+    def _time(self, plan: Plan, obs: Observation) -> PathTiming | None:
+        """The plan's path timed to the joints' limits from the configuration now (None
+        without the machine's kinematics). The plan's own arc lengths are the ones the
+        resampling needs (`Plan.cum`: the tracker reads them too), not worked out again."""
+        points = plan.points
         if self.kin is None or len(points) < 2:
             return None
-        s, q, p = joint_path(self.kin, obs.q[self._tip], points)
+        s, q, p = joint_path(self.kin, obs.q[self._tip], points, cum=plan.cum)
         cfg = self.config
         hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
         return time_path(
