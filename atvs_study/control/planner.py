@@ -53,7 +53,7 @@ from functools import cached_property
 
 import numpy as np
 
-from atvs_study.control.trajectory import Segments, arc_lengths, segments
+from atvs_study.control.trajectory import Segments, _clamp, arc_lengths, segments
 from sims.base import Box, Scene
 from sims.jit import jitable, kernel
 
@@ -170,8 +170,8 @@ class Planner:
         self._lo = np.array([np.subtract(b.center, b.half_size) for b in obs]).reshape(-1, 3)
         self._hi = np.array([np.add(b.center, b.half_size) for b in obs]).reshape(-1, 3)
         ws = scene.workspace
-        self._ws_lo = np.subtract(ws.center, ws.half_size)
-        self._ws_hi = np.add(ws.center, ws.half_size)
+        self._ws_lo = np.subtract(ws.center, ws.half_size, dtype=float)
+        self._ws_hi = np.add(ws.center, ws.half_size, dtype=float)
         self._cache: dict[Carried, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     # -- geometry ----------------------------------------------------------------------
@@ -195,8 +195,8 @@ class Planner:
         return self._cache[body]
 
     def clip(self, p: np.ndarray) -> np.ndarray:
-        """``p`` moved into the workspace box."""
-        return np.clip(np.asarray(p, dtype=float), self._ws_lo, self._ws_hi)
+        """``p`` moved into the workspace box (np.clip's rules, `_clip_point`)."""
+        return _clip_point(np.asarray(p, dtype=float), self._ws_lo, self._ws_hi)
 
     def segment_clear(self, a: np.ndarray, b: np.ndarray, body: Carried = Carried()) -> bool:
         lo, hi, _ = self._grown(body)
@@ -714,6 +714,18 @@ def _footprint_gap(x, y, yaw, lo, hi, radius, half, rlog, wide):
             )
             gap = min(gap, g - rlog - 0.25 * wide)
     return gap
+
+
+@kernel("f8[::1](f8[:], f8[::1], f8[::1])")
+def _clip_point(p, lo, hi):
+    """``np.clip(p, lo, hi)`` for one point, element by element with numpy's rules
+    (`trajectory.clamp`: NaN passes, a signed zero at a bound resolves as numpy's):
+    a re-plan clips its ends and way points a few times, where np.clip's wrapper cost
+    twice the kernel's call on three numbers."""
+    out = np.empty(p.shape[0])
+    for k in range(p.shape[0]):
+        out[k] = _clamp(p[k], lo[k], hi[k])
+    return out
 
 
 @kernel("f8[::1](f8[:, :], f8[::1], f8[::1], f8[:, :], f8[:, :], f8, f8, f8, f8, f8, f8)")

@@ -757,3 +757,28 @@ def test_the_forwarders_place_legs_keep_the_oriented_log_clear_at_every_sample()
         lengths["oriented"] += plan.cum[-1]
         lengths["disc"] += disc.cum[-1]
     assert lengths["oriented"] < lengths["disc"]
+
+
+def test_clip_moves_a_point_into_the_workspace_as_np_clip_does():
+    # the compiled clip (`_clip_point`) against numpy's, on points at, inside and past
+    # every face of workspaces with a bound at ±0 (where a signed zero decides), NaNs too
+    rng = np.random.default_rng(33)
+    for _ in range(300):
+        centre = rng.choice([0.0, 1.0, -2.5], 3) + rng.normal(0, 1, 3) * rng.integers(0, 2, 3)
+        half = rng.choice([0.0, 1.0, 3.0], 3)
+        ws = Box(name="ws", center=tuple(centre), half_size=tuple(half))
+        planner = Planner(Scene(regions=(), obstacles=(), workspace=ws))
+        lo, hi = np.subtract(centre, half), np.add(centre, half)
+        for _ in range(20):
+            p = rng.choice([-0.0, 0.0, np.nan, *lo, *hi], 3) + rng.normal(0, 4, 3) * rng.integers(
+                0, 2, 3
+            )
+            assert planner.clip(p).tobytes() == np.clip(p, lo, hi).tobytes(), (p, lo, hi)
+    planner = Planner(
+        Scene(
+            regions=(),
+            obstacles=(),
+            workspace=Box(name="ws", center=(0, 0, 1), half_size=(2, 2, 1)),
+        )
+    )
+    assert planner.clip([3, -3, 0]).tolist() == [2.0, -2.0, 0.0]  # ints and a list
