@@ -20,6 +20,7 @@ import math
 import mujoco
 import numpy as np
 
+from sims import motors
 from sims.actuation import RECORDED_DEFAULT, JointOverrides, check_actuators, with_overrides
 from sims.base import (
     Box,
@@ -151,7 +152,7 @@ class Forwarder830:
         joint_of = {n: ("claw_l" if n == "claw" else n) for n in ACTUATED}
         ids = [m.joint(joint_of[j.name]).id for j in self.spec.joints]
         self._qadr = np.array([m.jnt_qposadr[i] for i in ids])
-        self._dof = np.array([m.jnt_dofadr[i] for i in ids])
+        self._dof = np.array([m.jnt_dofadr[i] for i in ids], dtype=np.int64)
         assert [m.actuator(i).name for i in range(m.nu)] == list(self.spec.joint_names)
         self._tip = m.site("tip").id
         self._grapple_site = m.site("grapple").id
@@ -370,16 +371,12 @@ class Forwarder830:
             drive = self.drive
             assert isinstance(drive, HydraulicDrive)
             # The valve line and spool run ahead for the period (they do not depend on
-            # the joint speeds); per substep only the velocity-source law remains, the
-            # operations of `HydraulicDrive.effort_toward` written into ctrl in place.
-            band, e_max = drive._band, drive.effort_max
+            # the joint speeds); per substep only the velocity-source law remains,
+            # written into ctrl in place by the drive's kernel (read from its module
+            # here: once compiled, that name is the compiled function, `sims.jit`).
+            band, e_max, law = drive._band, drive.effort_max, motors.velocity_source
             for target in drive.advance(self._u, substeps):
-                np.take(qvel, dof, out=buf)
-                np.subtract(target, buf, out=buf)
-                buf /= band
-                np.minimum(buf, 1.0, out=buf)
-                np.maximum(buf, -1.0, out=buf)
-                np.multiply(buf, e_max, out=ctrl)
+                law(target, qvel, dof, band, e_max, ctrl)
                 mujoco.mj_step(m, d)
                 if watch:
                     self._see_claws()
