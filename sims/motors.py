@@ -244,6 +244,8 @@ class HydraulicDrive:
         ``substeps`` calls of `effort` bit for bit.
         """
         u = np.ascontiguousarray(u, dtype=float)
+        if u.shape != self.spool.shape:  # the kernel does no bounds checks
+            raise ValueError(f"u has shape {u.shape}, the drive {self.spool.shape}")
         out = np.empty((substeps, len(u)))
         self._head = _valve_line(
             u,
@@ -261,9 +263,14 @@ class HydraulicDrive:
     def effort_toward(self, target: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """The stiff velocity source: push ``speed`` toward ``target``, saturate at the relief."""
         speed = np.ascontiguousarray(speed, dtype=float)
+        target = np.ascontiguousarray(target, dtype=float)
+        if speed.shape != self.spool.shape or target.shape != speed.shape:
+            raise ValueError(  # the kernel does no bounds checks
+                f"target has shape {target.shape}, speed {speed.shape}, drive {self.spool.shape}"
+            )
         e = np.empty(len(speed))
         velocity_source(
-            np.ascontiguousarray(target, dtype=float),
+            target,
             speed,
             self._columns,
             self._band,

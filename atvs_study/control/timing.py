@@ -362,7 +362,8 @@ def time_path(
 ) -> PathTiming:
     """`PathTiming` of the joint path ``(s, q)`` under ``limits`` (TIP joints), the
     tip's own caps ``tip_speed`` (m/s) and ``tip_accel`` (m/s²), and the jerk that ramps
-    the acceleration over one ``swing`` period (s).
+    the acceleration over one ``swing`` period (s); ``swing`` 0 where nothing swings (the
+    period floored at 1 ms: the jerk is then the joints' own share).
 
     A joint's motion along the path is ``q̇ = q′ṡ``, ``q̈ = q′s̈ + q″ṡ²`` and
     ``q⃛ = q′s⃛ + 3q″ṡs̈ + q‴ṡ³`` (primes: d/ds of the path ``smoothed`` over ``window``).

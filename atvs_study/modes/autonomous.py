@@ -11,7 +11,7 @@ sticks are ignored; the operator can only ``start``, ``interrupt`` and resume wi
 the machine holds still.
 
 ``cycle_version`` (every automated mode; issue 24, "automation worth comparing
-against") is 10 by default. Version 2: a leg lifts off vertically only with a log held or the open
+against") is 11 by default. Version 2: a leg lifts off vertically only with a log held or the open
 claws within the planner's approach height of what lies below them — the first leg of a
 trial starts with the grapple hanging in the air, and its vertical half metre was a
 corner the jerk-limited timing stopped for (0.66 s of the forwarder's cycle) — and the
@@ -64,14 +64,14 @@ the lean and holds the tip 3.4 cm short of the place point). Version 8: grabbing
 itself, the automation fetches a log with no other log within the open grapple's reach
 of its middle before a crowded one (`WorkCycle._choose_log`; demo S04 trial 18: eleven
 grabs on a log with a neighbour's end 0.52 m beside its middle, 87.8 s; re-simulated
-with 8, 31.3 s); the bench's cycles are 7's. Version 9 (opt-in: 0.02-0.03 s slower)
+with 8, 31.3 s); the bench's cycles are 7's. Version 9 (0.02-0.03 s slower)
 damps the swing about the angle the load rests at, estimated from the grapple's own
 motion (`WorkCycle._track_grapple`): the lean is ≈ 2.5 cm (1.1°), and the grapple 4.4 cm
 off plumb at 7's release was swinging back from past it, not holding still; with 9 the
 hydraulic tip ends 0.7 cm from the place point and the release catches 1.21° (7: 1.81°),
 direct motors 0.22° (0.26°). The log's middle is set down by the grip, which the aim does
 not count: 3.3 cm toward the gate with 9 (1.7 cm away from it with 7, by the chase).
-Version 10 (the default since stop 33) times every leg so that a change of speed takes
+Version 10 times every leg so that a change of speed takes
 one swing period (`atvs_study.control.timing.time_path`'s ``one_period``: the
 acceleration limit the leg's top speed over the period, the joints' own jerk) instead of
 ramping the acceleration over one: a start or stop at 1.5 m/s then takes 2.4 s instead
@@ -96,7 +96,7 @@ Version 11 (the default since stop 33) is 10 where the grapple hangs free to swi
 0.15-0.2 deg off plumb over the pilot's cycle) it times the legs with no swing period to
 shape for (10 held the loader's acceleration to 0.75 m/s², its 1 m/s top speed over the
 1.33 s period of the 0.44 m
-hang) and plans the held log pitched by the rotator's ``yaw_tol`` instead of the free
+hang) and plans the held log pitched by the rotator's tolerance instead of the free
 grip's ``pitch_tol`` (measured: the rotator keeps it within 0.004 rad of level), 0.045 m
 less to climb over the poles and come down again: the loader's pilot cycle 18.62 s
 against 18.84 (bound 11.72). What is left of the loader's gap is the scene's: over the

@@ -36,7 +36,9 @@ class Automation:
     task: Task
     running: bool  # a transport leg is active (not interrupted): the automation drives
     leg: Leg | None
-    extra: np.ndarray  # (n,) rotator (and, when automated, claw) references of the task
+    # (n,) references the task adds: the rotator's, the TIP joints' of the swing damping
+    # while a log is lowered (`Task.tip_extra`), the claws' when it automates them
+    extra: np.ndarray
     t: float
     dt: float
 
@@ -194,7 +196,7 @@ AUTOMATION: tuple[ParamSpec, ...] = (
         "instead of ramping its acceleration over one, and a held log is counted inside "
         "the claws' reach instead of under it (the pilot's forwarder 23.4 s instead of "
         "26.6, 1.18x its bound; direct motors 24.3 s, 1.24x); "
-        "9 (opt-in: 0.01-0.03 s slower): as 8, and the swing damping acts about the "
+        "9 (0.01-0.03 s slower): as 8, and the swing damping acts about the "
         "angle the load rests at (a log gripped off its middle hangs leaning) instead of "
         "plumb, so the tip stays on the path's end; "
         "8: as 7, and grabbing by itself the automation fetches a log with no other log "

@@ -190,10 +190,10 @@ def toward(current: np.ndarray, target: np.ndarray, step: float) -> np.ndarray:
     """``current`` moved toward ``target`` by at most ``step`` (Euclidean; none when
     ``step`` ≤ 0)."""
     gap = target - current
-    n = vnorm(gap)
+    n, step = vnorm(gap), max(step, 0.0)
     if n <= step:
         return target.copy()
-    return current + gap * (max(step, 0.0) / n) if n > 0 else current.copy()
+    return current + gap * (step / n)
 
 
 def yield_to_operator(auto: np.ndarray, op: np.ndarray) -> np.ndarray:
@@ -219,7 +219,7 @@ class Blending:
         # segment it belongs to
         version = int(params["blend_version"])
         self.rejoins = version >= 2 and not self.feedback
-        self.every_segment = version >= 3
+        self.every_segment = self.rejoins and version >= 3
         self._offset = np.zeros(3)
         self._offset_path: np.ndarray | None = None
         self._offset_segment = -1
@@ -257,13 +257,10 @@ class Blending:
             # (`Task.tip_extra`), which it asked for too: uncounted, a damping that acts
             # on a rest estimate a few cm off walks the tip 0.2-0.35 m off the descent
             own = self._v_auto
-            if self.every_segment:
-                extra = auto.task.tip_extra(obs)
-                own = own if extra is None else own + extra
-                own = across(own, self._u_last)
-            else:
-                own = self._v_last_across()
-            self._offset = self._offset + (1.0 - self.alpha) * auto.dt * own
+            extra = auto.task.tip_extra(obs) if self.every_segment else None
+            if extra is not None:
+                own = own + extra
+            self._offset = self._offset + (1.0 - self.alpha) * auto.dt * across(own, self._u_last)
         touching = op.deflection > 0
         if touching:
             op_eff = motion
@@ -343,8 +340,3 @@ class Blending:
             return rejoin(d, across(self._offset, u))
         self._steer = toward(across(self._steer, u), across(self._offset, u), step)
         return rejoin(d, self._steer)
-
-    def _v_last_across(self) -> np.ndarray:
-        """The automation's asked-for tip velocity across the segment whose offset it is
-        taking back."""
-        return across(self._v_auto, self._u_last)

@@ -189,7 +189,7 @@ _DEFAULT_CYCLE = next(int(p.default) for p in AUTOMATION if p.name == "cycle_ver
 def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     """``config`` as the work cycle ran with ``cycle_version = version`` (`modes.base`).
     Before 11 every grapple was timed and planned as if it hung free to swing
-    (`TaskConfig.held_still`: the loader's too, which its rotator holds). Before 10 a
+    (`TaskConfig.rotator_hold`: the loader's too, which its rotator holds). Before 10 a
     leg ramped its acceleration over one swing period and the held log's radius was
     stacked under the claws' reach (`TaskConfig.one_period`, `held_depth`).
     Before 9 the swing of a log lowered into place was damped about plumb, not the
@@ -207,7 +207,7 @@ def _cycle_version(config: TaskConfig, version: int) -> TaskConfig:
     24) every leg lifts off vertically, an automated grab holds ``hold_time``, and a
     timed leg is at rest only once its generator is."""
     if version < 11:
-        config = replace(config, held_still=False)
+        config = replace(config, rotator_hold=False)
     if version < 10:
         config = replace(config, held_depth=False, one_period=False)
     if version < 9:

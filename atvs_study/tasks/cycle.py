@@ -135,13 +135,16 @@ class TaskConfig:
     # acceleration over one (`time_path`'s ``one_period``; the bound is timed as before);
     # False: cycle_version 1 to 9
     one_period: bool = True
-    # where the grapple does not hang free (`GrappleAxes.hangs_free`: the loader's head,
-    # held by its rotator's motor) nothing swings: a leg is timed with no swing period to
-    # shape its speed changes for (the joints' own jerk), and a held log is planned
-    # pitched by no more than ``yaw_tol``, how far the rotator lets it stray from level,
-    # instead of the free grip's ``pitch_tol`` (`_held_depth`); False: cycle_version 1
-    # to 10
-    held_still: bool = True
+    # a grapple that does not hang free (`GrappleAxes.hangs_free`: the loader's head,
+    # held by its rotator's motor) is planned as not swinging: a leg is timed with no
+    # swing period to shape its speed changes for (the joints' own jerk), and a held log
+    # pitched by no more than ``held_pitch_tol`` instead of the free grip's
+    # ``pitch_tol`` (`_held_depth`); False: cycle_version 1 to 10, every grapple planned
+    # as hanging free
+    rotator_hold: bool = True
+    # rad a powered rotator lets a held log stray from the angle it turns it to (the
+    # loader's pilot cycle, measured: at most 0.0025 rad, the rotator within 0.003 rad)
+    held_pitch_tol: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("clearance", "arrive_tol", "drop", "grapple_radius", "grapple_below"):
@@ -616,16 +619,15 @@ class WorkCycle:
     def _swings(self) -> bool:
         """Whether the grapple hangs free to swing (`GrappleAxes.hangs_free`); always
         before cycle_version 11, which timed and planned every machine as if it did."""
-        return self.frame.hangs_free or not self.config.held_still
+        return self.frame.hangs_free or not self.config.rotator_hold
 
     def _pitch_tol(self) -> float:
         """Rad a held log may pitch in the grip while carried. In a grapple hanging free
         the log pitches as the grip lets it (``pitch_tol``, measured on the forwarder:
         up to 8.6°); where a powered joint holds the grapple (the loader's rotator,
-        which turns the log level) only as far as that joint strays from its command,
-        the ``yaw_tol`` the forwarder's commanded yaw is planned with (the loader's pilot
-        cycle, measured: at most 0.0025 rad, the rotator within 0.003 rad of level)."""
-        return self.config.pitch_tol if self._swings() else self.config.yaw_tol
+        which turns the log level) only as far as that joint strays from its command
+        (``held_pitch_tol``)."""
+        return self.config.pitch_tol if self._swings() else self.config.held_pitch_tol
 
     def _oriented(self) -> bool:
         """Whether a held log is planned at its yaw: the task turns it about the vertical

@@ -365,7 +365,7 @@ def _bench_version(monkeypatch, actuators: str, version: int) -> dict:
 
 @pytest.mark.parametrize("actuators", ["hydraulic", "direct"])
 def test_version_10_meets_the_issue_24_goal_on_both_drives(monkeypatch, actuators):
-    """cycle_version 10 (opt-in): the legs change speed over one swing period instead of
+    """cycle_version 10: the legs change speed over one swing period instead of
     ramping the acceleration over one (`time_path`'s ``one_period``), and the held log is
     counted inside the claws' reach (`WorkCycle._held_depth`). Against the same bound
     (its definition unchanged: version 8's cycle has the same bound within 0.5 %) the

@@ -594,6 +594,11 @@ def test_a_log_lowered_over_the_bunk_is_not_seen_going_through_it_into_the_frame
     low_end_x = -3.46 - 0.5 * length * np.cos(np.radians(13.2))
     assert low_end_x < bunk.center[0] - bunk.half_size[0]  # it overhangs the bunk
     assert op._collision_ahead(over, down) is None
+    # the control: the same view watched as before, with no support taking the load
+    blind = op._support
+    op._support = None
+    assert op._collision_ahead(over, down) == "rear_frame"
+    op._support = blind
     # the watch still sees what stands on the bunk: the same descent onto a stake's top
     stake = next(b for b in scene.obstacles if b.name == "stake_1")
     above_stake = (stake.center[0], stake.center[1], stake.center[2] + stake.half_size[2] + 0.2)

@@ -580,8 +580,8 @@ def test_a_grapple_its_rotator_holds_is_timed_and_planned_without_a_swing():
     nothing swings: its legs are timed to the joints' and the tip's limits alone, where
     10 held the acceleration to the top speed over the swing period of the 0.44 m hang
     (one_period), and the held log, which the rotator keeps level, is planned pitched by
-    no more than the rotator's ``yaw_tol``, not the free grip's ``pitch_tol``. Held to
-    the simulation: the executed log pitches within ``yaw_tol``, log and claws (their
+    no more than the rotator's ``held_pitch_tol``, not the free grip's ``pitch_tol``.
+    Held to the simulation: the executed log pitches within ``held_pitch_tol``, log and claws (their
     shapes) stay within the planned depth, the grapple does not swing, and the depth
     dropped is the pitch allowance's closed form; the cycle is quicker."""
     import sims
@@ -595,13 +595,13 @@ def test_a_grapple_its_rotator_holds_is_timed_and_planned_without_a_swing():
     # the hang's swing period; 11's is the tip's own cap (the joints allow more)
     assert old["pick"].accel == pytest.approx(1.0 / swing_period(old["hang"]), rel=1e-3)
     assert new["pick"].accel == pytest.approx(cfg.tip_accel)
-    # the plan's premise: the rotator holds the log level within yaw_tol
-    assert new["pitch"] <= cfg.yaw_tol
+    # the plan's premise: the rotator holds the log level within held_pitch_tol
+    assert new["pitch"] <= cfg.held_pitch_tol
     for r in (old, new):
         assert max(r["log"], r["claws"]) <= r["planned"]
         assert r["swing"] < 0.5  # degrees: the head does not swing
     pitch = lambda tol: new["r"] + new["half"] * math.sin(tol)  # noqa: E731
-    dropped = pitch(cfg.pitch_tol) - max(cfg.grapple_below, pitch(cfg.yaw_tol))
+    dropped = pitch(cfg.pitch_tol) - max(cfg.grapple_below, pitch(cfg.held_pitch_tol))
     assert dropped > 0.04
     assert old["planned"] - new["planned"] == pytest.approx(dropped, abs=1e-3)
     assert new["t"] < old["t"] - 0.1
