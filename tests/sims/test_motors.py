@@ -193,21 +193,11 @@ def test_the_in_place_law_over_sparse_dofs_equals_the_numpy_drive():
     ``qvel`` at scattered dof indices and writes the efforts into ``ctrl`` in place."""
     rng = np.random.default_rng(7)
     n, dt = 5, 2e-3
-    params = [
-        HydraulicParams(
-            dead_time=0.02,
-            valve_lag=0.05,
-            speed_limit=0.8,
-            effort_max=5e3,
-            u_max=1.0,
-            stiffness_band=0.2,
-        )
-        for _ in range(n)
-    ]
+    params = [HYD] * n
     drive, ref = HydraulicDrive(params, dt), _NumpyDrive(params, dt)
     dof = np.array([9, 2, 14, 3, 7], dtype=np.int64)
     for _ in range(30):
-        qvel = _awkward(rng, 16, 1.5)
+        qvel = _awkward(rng, 16, 0.1)  # near the targets: the law unsaturated too
         ctrl = np.full(n, 123.0)
         u = rng.normal(0.0, 2.0, n)
         for target, want_t in zip(drive.advance(u, 4), ref.advance(u, 4), strict=True):
@@ -218,16 +208,7 @@ def test_the_in_place_law_over_sparse_dofs_equals_the_numpy_drive():
 
 def test_the_drive_refuses_arrays_of_another_size():
     """The kernels do no bounds checks: a wrong-sized input is refused before them."""
-    params = [
-        HydraulicParams(
-            dead_time=0.0,
-            valve_lag=0.05,
-            speed_limit=1.0,
-            effort_max=1.0,
-            u_max=1.0,
-            stiffness_band=0.1,
-        )
-    ] * 3
+    params = [HYD] * 3
     drive = HydraulicDrive(params, 1e-3)
     with pytest.raises(ValueError, match="shape"):
         drive.advance(np.zeros(4), 2)
