@@ -27,8 +27,9 @@ from atvs_study.operators.task_model import (
 )
 from atvs_study.tasks.placement import place_spot
 from sims.base import Observation, Scene
+from sims.jit import IN_1D, IN_2D, kernel
 
-_SEGMENT_SAMPLES = np.linspace(0.0, 1.0, 16)[:, None, None]
+_SEGMENT_SAMPLES = np.linspace(0.0, 1.0, 16)  # where the straight way is checked
 
 
 def _segment_blocked(
@@ -45,16 +46,34 @@ def _segment_blocked(
     The horizontal margin covers the open claws' reach, the vertical one the load below.
     A box whose margins already hold ``p1`` is where the move ends (a support under the
     target, e.g. the forwarder's frame under its bunk): going there is not blocked by it.
+    Checked at 16 points of the way (`_way_blocked`, compiled: it runs at most looks,
+    where its numpy on a 16 × boxes × 3 block was a fifth of a look's cost).
     """
     if not len(centers):
         return False
-    pad = halves + np.array([horizontal, horizontal, vertical])
-    away = np.abs(p1 - centers) > pad
-    ends_in = ~(away[:, 0] | away[:, 1] | away[:, 2])
-    points = p0 + _SEGMENT_SAMPLES * (p1 - p0)  # (16, 1, 3)
-    inside = np.abs(points - centers) <= pad  # (16, n, 3)
-    hit = inside[..., 0] & inside[..., 1] & inside[..., 2]
-    return bool(np.any(hit[:, ~ends_in]))
+    return _way_blocked(p0, p1, centers, halves, horizontal, vertical, _SEGMENT_SAMPLES)
+
+
+@kernel(f"b1({IN_1D}, {IN_1D}, {IN_2D}, {IN_2D}, f8, f8, {IN_1D})")
+def _way_blocked(p0, p1, centers, halves, horizontal, vertical, samples):
+    """`_segment_blocked` at the fractions ``samples`` of the way: the first sample inside
+    a box's margins (|point − centre| ≤ half + margin on every axis) of a box that does
+    not hold ``p1``; each point p0 + s·(p1 − p0) as numpy forms it."""
+    dx, dy, dz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    for m in range(centers.shape[0]):
+        cx, cy, cz = centers[m, 0], centers[m, 1], centers[m, 2]
+        px, py, pz = halves[m, 0] + horizontal, halves[m, 1] + horizontal, halves[m, 2] + vertical
+        if not (abs(p1[0] - cx) > px or abs(p1[1] - cy) > py or abs(p1[2] - cz) > pz):
+            continue  # the move ends within this box's margins
+        for i in range(samples.shape[0]):
+            s = samples[i]
+            if (
+                abs(p0[0] + s * dx - cx) <= px
+                and abs(p0[1] + s * dy - cy) <= py
+                and abs(p0[2] + s * dz - cz) <= pz
+            ):
+                return True
+    return False
 
 
 _NONE: frozenset[str] = frozenset()

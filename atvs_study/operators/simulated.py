@@ -80,8 +80,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from atvs_study.goal import TaskGoal
-from atvs_study.operators.base import BUTTONS, N_AXES, Operator, OperatorInput, axis_reading
+from atvs_study.operators.base import BUTTONS, N_AXES, Operator, OperatorInput
 from atvs_study.operators.brief import InputLaw, ModeBrief, OperatorRole
+from atvs_study.operators.hand import hand_step
 from atvs_study.operators.motor import (
     OperatorParams,
     choice_reaction_time,
@@ -94,6 +95,7 @@ from atvs_study.operators.task_model import Decision, Percept, TaskModel, norm3,
 from sims.base import Box, Observation, Scene, System
 
 _BUTTON_INDEX = {name: i for i, name in enumerate(BUTTONS)}
+_GUIDE_AXES = np.ascontiguousarray(GUIDE_AXES, dtype=np.int64)  # `hand_step`'s argument
 
 
 # A crane moving slower than this (m/s), as judged over MOTION_SMOOTHING (s), stands still.
@@ -197,8 +199,11 @@ class SimulatedOperator(Operator):
         # lowered over it, which the collision watch knows (`_collision_ahead`)
         self._support = support
         self._dt_alpha = (-1.0, 0.0)  # (dt, 1 − e^(−dt/T_N)) of the last step
-        self._stick = np.zeros(N_AXES)
         self._no_buttons = np.zeros(len(BUTTONS), dtype=bool)
+        # `_press`'s buttons once every wanted one is held: (wanted, since when, held)
+        self._held_wanted: frozenset[str] | None = None
+        self._held_from = math.inf
+        self._held = self._no_buttons
 
     @property
     def intervening(self) -> Hazard | None:
@@ -474,6 +479,11 @@ class SimulatedOperator(Operator):
         b = self._buttons
         if not wanted and not b.due and not b.pulses:
             return self._no_buttons.copy()
+        if not b.pulses and wanted == self._held_wanted and t >= self._held_from:
+            # nothing has changed since every wanted button came due: the same buttons
+            # are held (most periods of a grab or a carry)
+            return self._held.copy()
+        self._held_wanted = None  # the buttons' times may change below
         for name in list(b.due):
             if name not in wanted:
                 del b.due[name]  # let go as soon as it is no longer wanted
@@ -490,6 +500,8 @@ class SimulatedOperator(Operator):
                 held[_BUTTON_INDEX[name]] = True
             elif t > end:
                 del b.pulses[name]
+        if not b.pulses and all(t >= due for due in b.due.values()):
+            self._held_wanted, self._held_from, self._held = wanted, t, held.copy()
         return held
 
     def _pulse_start(self, t: float) -> None:
@@ -548,20 +560,19 @@ class SimulatedOperator(Operator):
         # neuromuscular lag: exact first-order step over dt (the factor changes with dt only)
         if dt != self._dt_alpha[0]:
             self._dt_alpha = (dt, 1.0 - math.exp(-dt / prm.lag) if dt > 0 else 0.0)
-        alpha = self._dt_alpha[1]
-        drive = self.rng.standard_normal(N_AXES)
-        drive *= prm.tremor
-        drive += 1.0
-        drive *= self._plan
-        drive -= self._hand
-        drive *= alpha
-        self._hand = self._hand + drive
-        # compliant hand: the rendered force pushes the stick off the intent
-        stick = self._stick
-        stick[:] = self._hand
-        stick[GUIDE_AXES] += np.asarray(guidance, dtype=float).reshape(4) / prm.stiffness
-        buttons = self._press(self._wanted, t)
-        return OperatorInput(axis_reading(stick), buttons)
+        # the lag with its tremor, and the compliant hand: the rendered force pushes the
+        # stick off the intent (`hand_step`, one kernel for the period's arithmetic)
+        self._hand, reading = hand_step(
+            self.rng.standard_normal(N_AXES),
+            prm.tremor,
+            self._plan,
+            self._hand,
+            self._dt_alpha[1],
+            np.asarray(guidance, dtype=float).reshape(2, 2),
+            prm.stiffness,
+            _GUIDE_AXES,
+        )
+        return OperatorInput(reading, self._press(self._wanted, t))
 
 
 def make_simulated_operator(
