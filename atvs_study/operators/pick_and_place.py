@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
 
+from atvs_study.control.trajectory import vnorm  # np.linalg.norm's floats, cheaper
 from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.operators.motor import OperatorParams
@@ -239,11 +240,11 @@ class PickAndPlace:
         near = [
             i
             for i in candidates
-            if np.linalg.norm(view.log_pos[i, :2] - g[:2]) < 0.25
+            if vnorm(view.log_pos[i, :2] - g[:2]) < 0.25
             and 0 <= g[2] - view.log_pos[i, 2] < self.config.approach_clearance + 0.2
         ]
         if near:
-            return min(near, key=lambda i: float(np.linalg.norm(view.log_pos[i] - g)))
+            return min(near, key=lambda i: vnorm(view.log_pos[i] - g))
         # the log nearest the tip, as the automated task chooses (its path and guidance
         # then lead to the log the operator is going for); on a pile that is the top one
         d = np.linalg.norm(view.log_pos[candidates] - view.tip, axis=1)
@@ -372,9 +373,19 @@ class PickAndPlace:
         self._closing = 0.0  # set by `_go` when the decision drives toward a point
         self._free_xy = False  # set by `_go` when it holds the horizontal to rise first
         d = self._decide(p)
-        if self._closing > 0:
-            d = replace(d, closing=self._closing)
-        return replace(d, free_xy=True) if self._free_xy else d
+        if self._closing > 0 or self._free_xy:
+            # built at once rather than by `dataclasses.replace` (its field walk cost
+            # more than the decision it copies, at most looks)
+            return Decision(
+                v_tip=d.v_tip,
+                rotate=d.rotate,
+                buttons=d.buttons,
+                phase=d.phase,
+                moving=d.moving,
+                closing=self._closing if self._closing > 0 else d.closing,
+                free_xy=True if self._free_xy else d.free_xy,
+            )
+        return d
 
     def _decide(self, p: Percept) -> Decision:
         self._since += p.dt
@@ -402,8 +413,8 @@ class PickAndPlace:
         e = lp[:2] - view.tip[:2]
         dz = abs(float(lp[2]) + c.approach_clearance - view.grapple_pos[2])
         aligned = abs(rot) <= self.params.gain * c.align_tolerance
-        over_log = np.linalg.norm(e) < c.tolerance_xy and aligned and not buttons
-        settled = dz < c.tolerance_z and np.linalg.norm(p.tip_vel) < c.settle_speed
+        over_log = vnorm(e) < c.tolerance_xy and aligned and not buttons
+        settled = dz < c.tolerance_z and vnorm(p.tip_vel) < c.settle_speed
         # already below the approach height over the log (an automation went straight
         # down): the descent has begun, whoever started it
         below = view.grapple_pos[2] < float(lp[2]) + c.approach_clearance - c.tolerance_z
@@ -444,7 +455,7 @@ class PickAndPlace:
         v = self._go(p, view.tip[:2].copy(), carry)
         lifted = view.grapple_pos[2] - self._grip_z > 0.3
         # high enough, or already carried across (an automation chose a lower height)
-        across = lifted and float(np.linalg.norm(p.tip_vel[:2])) > c.settle_speed
+        across = lifted and vnorm(p.tip_vel[:2]) > c.settle_speed
         if lifted and not self._holding(view, p):
             self._enter(Phase.APPROACH)  # missed it: open and try again
         elif abs(carry - view.grapple_pos[2]) < c.tolerance_z or across:

@@ -93,6 +93,7 @@ from atvs_study.operators.pick_and_place import PickAndPlace
 from atvs_study.operators.sticks import GUIDE_AXES, TipStickLayout, tip_axes
 from atvs_study.operators.task_model import Decision, Percept, TaskModel, norm3, quat_x
 from sims.base import Box, Observation, Scene, System
+from sims.jit import IN_2D, kernel
 
 _BUTTON_INDEX = {name: i for i, name in enumerate(BUTTONS)}
 _GUIDE_AXES = np.ascontiguousarray(GUIDE_AXES, dtype=np.int64)  # `hand_step`'s argument
@@ -125,6 +126,28 @@ class _Buttons:
 
     due: dict[str, float] = field(default_factory=dict)  # wanted, pressed at this time
     pulses: dict[str, tuple[float, float]] = field(default_factory=dict)  # (from, to)
+
+
+@kernel(f"i8({IN_2D}, {IN_2D}, {IN_2D}, {IN_2D})")
+def _first_entered(points, moved, centers, halves):
+    """The box (index into ``centers``/``halves``) the first of ``points`` to enter one
+    enters on its way to ``moved``: within the box's half sizes + 5 cm there, not within
+    them now (every axis); −1 when none does. Points in order, then boxes: the order
+    numpy's first True of the (points, boxes) table found it in. Compiled: a supervising
+    or sharing operator checks it at every look, where its dozen numpy calls on a few
+    points and boxes were the largest part of the look after the plan."""
+    for i in range(points.shape[0]):
+        for m in range(centers.shape[0]):
+            soon = True
+            now = True
+            for a in range(3):
+                if not abs(moved[i, a] - centers[m, a]) <= halves[m, a] + 0.05:
+                    soon = False
+                if not abs(points[i, a] - centers[m, a]) <= halves[m, a]:
+                    now = False
+            if soon and not now:
+                return m
+    return -1
 
 
 class SimulatedOperator(Operator):
@@ -301,16 +324,8 @@ class SimulatedOperator(Operator):
             # bunk). Extrapolated straight, a pitched log's low end "entered" the frame, and
             # brake-and-lift, lower again, brake-and-lift held a log above the bunk for 150 s
             moved[:, 2] = np.maximum(moved[:, 2], np.minimum(points[:, 2], floor))
-        c, h = self._box_c, self._box_h
-        now = np.abs(points[:, None, :] - c) <= h
-        soon = np.abs(moved[:, None, :] - c) <= h + 0.05
-        enter = (soon[..., 0] & soon[..., 1] & soon[..., 2]) & ~(
-            now[..., 0] & now[..., 1] & now[..., 2]
-        )  # (m, n)
-        if not enter.any():
-            return None
-        k = int(np.flatnonzero(enter.ravel())[0]) % c.shape[0]
-        return self._box_names[k]
+        k = _first_entered(points, moved, self._box_c, self._box_h)
+        return None if k < 0 else self._box_names[k]
 
     def _floor_under(self, view: Observation) -> float | None:
         """The height the held log's axis comes to rest at on the support's floor when the
@@ -542,10 +557,11 @@ class SimulatedOperator(Operator):
             if t - self._last_onset >= prm.refractory - 1e-9:
                 desired = tip_axes(self.layout, d.v_tip, d.rotate, p.view)
                 felt = np.asarray(guidance, dtype=float).reshape(4)
-                if prm.compliance > 0 and felt.any():
+                if prm.compliance > 0 and np.count_nonzero(felt):
                     # going along with the felt cue: the part of it the person adopts
                     desired[GUIDE_AXES] += felt * (prm.compliance / prm.stiffness)
-                if np.max(np.abs(desired - self._plan)) > prm.dead_zone:
+                # (the ufunc's reduce: np.max's own, without its Python wrapper)
+                if np.maximum.reduce(np.abs(desired - self._plan)) > prm.dead_zone:
                     self._plan = np.clip(submovement(desired, prm, self.rng), -1.0, 1.0)
                     self._plan0 = self._plan
                     self._closing = d.closing

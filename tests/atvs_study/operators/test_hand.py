@@ -80,9 +80,7 @@ def test_hand_step_gives_the_numpy_floats(case) -> None:
 def test_the_cases_tell_a_rounding_variant_apart() -> None:
     # half up instead of half to even: the tie cases give other readings, so the test
     # above fails on a kernel that rounds that way
-    differ = [
-        not _same(_rounded_half_up(*c)[1], _numpy_hand(*c)[1]) for c in _cases()
-    ]
+    differ = [not _same(_rounded_half_up(*c)[1], _numpy_hand(*c)[1]) for c in _cases()]
     assert any(differ)
 
 
