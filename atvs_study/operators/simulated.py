@@ -80,9 +80,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from atvs_study.goal import TaskGoal
+from atvs_study.operators import hand as _hand
 from atvs_study.operators.base import BUTTONS, N_AXES, Operator, OperatorInput
 from atvs_study.operators.brief import InputLaw, ModeBrief, OperatorRole
-from atvs_study.operators.hand import hand_step
 from atvs_study.operators.motor import (
     OperatorParams,
     choice_reaction_time,
@@ -221,6 +221,11 @@ class SimulatedOperator(Operator):
         # the region loads are set down into (the goal's target): its floor takes a load
         # lowered over it, which the collision watch knows (`_collision_ahead`)
         self._support = support
+        if support is not None:  # as floats, once: (centre x, y, half x, y), floor height
+            centre = np.asarray(support.center, float)
+            half = np.asarray(support.half_size, float)
+            self._support_xy = (*centre[:2].tolist(), *half[:2].tolist())
+            self._support_floor = float(centre[2] - half[2])
         self._dt_alpha = (-1.0, 0.0)  # (dt, 1 − e^(−dt/T_N)) of the last step
         self._no_buttons = np.zeros(len(BUTTONS), dtype=bool)
         # `_press`'s buttons once every wanted one is held: (wanted, since when, held)
@@ -330,15 +335,15 @@ class SimulatedOperator(Operator):
     def _floor_under(self, view: Observation) -> float | None:
         """The height the held log's axis comes to rest at on the support's floor when the
         log hangs over the support (its centre inside it horizontally), else None."""
-        box = self._support
-        if box is None or not view.held:
+        if self._support is None or not view.held:
             return None
         i = min(view.held)
-        centre, half = np.asarray(box.center, float), np.asarray(box.half_size, float)
-        if np.any(np.abs(view.log_pos[i, :2] - centre[:2]) > half[:2]):
+        (cx, cy, hx, hy), floor = self._support_xy, self._support_floor
+        x, y = view.log_pos[i, :2].tolist()
+        if abs(x - cx) > hx or abs(y - cy) > hy:
             return None
         radius = self._log_radius[i] if i < len(self._log_radius) else 0.0
-        return float(centre[2] - half[2]) + radius
+        return floor + radius
 
     def _watch(self, p: Percept) -> None:
         """Update the tip velocity as the eye judges it, and the operator's belief of its
@@ -578,7 +583,9 @@ class SimulatedOperator(Operator):
             self._dt_alpha = (dt, 1.0 - math.exp(-dt / prm.lag) if dt > 0 else 0.0)
         # the lag with its tremor, and the compliant hand: the rendered force pushes the
         # stick off the intent (`hand_step`, one kernel for the period's arithmetic)
-        self._hand, reading = hand_step(
+        # (called through its module: the name there is the compiled kernel once loaded)
+        hand, reading = np.empty(N_AXES), np.empty(N_AXES)
+        _hand.hand_step(
             self.rng.standard_normal(N_AXES),
             prm.tremor,
             self._plan,
@@ -587,7 +594,10 @@ class SimulatedOperator(Operator):
             np.asarray(guidance, dtype=float).reshape(2, 2),
             prm.stiffness,
             _GUIDE_AXES,
+            hand,
+            reading,
         )
+        self._hand = hand
         return OperatorInput(reading, self._press(self._wanted, t))
 
 

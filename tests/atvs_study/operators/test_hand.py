@@ -72,7 +72,8 @@ def _cases():
 def test_hand_step_gives_the_numpy_floats(case) -> None:
     z, tremor, plan, hand, alpha, guidance, stiffness = case
     want_hand, want_reading = _numpy_hand(*case)
-    got_hand, got_reading = hand_step(z, tremor, plan, hand, alpha, guidance, stiffness, _AXES)
+    got_hand, got_reading = np.full(6, 7.0), np.full(6, 7.0)
+    hand_step(z, tremor, plan, hand, alpha, guidance, stiffness, _AXES, got_hand, got_reading)
     assert _same(got_hand, want_hand)
     assert _same(got_reading, want_reading)
 
@@ -86,5 +87,7 @@ def test_the_cases_tell_a_rounding_variant_apart() -> None:
 
 def test_hand_step_leaves_its_inputs_alone() -> None:
     plan, hand = np.full(6, 0.5), np.full(6, 0.25)
-    hand_step(np.ones(6), 0.02, plan, hand, 0.1, np.ones((2, 2)), 2.0, _AXES)
+    hand_step(
+        np.ones(6), 0.02, plan, hand, 0.1, np.ones((2, 2)), 2.0, _AXES, np.empty(6), np.empty(6)
+    )
     assert np.all(plan == 0.5) and np.all(hand == 0.25)
