@@ -19,8 +19,9 @@ JSON files are replaced atomically (temporary file, fsync, ``os.replace``).
 
 `record` copies a step into one row of a float buffer (one concatenation of its arrays,
 then its scalars) and its buttons into a row of a boolean one; it keeps nothing else but
-the row's ``state`` string reference. The columns are built once per flush, those of
-each type in one pass, each an Arrow slice of one block.
+the row's ``state`` string reference. The batch's Arrow columns are made once, each a
+slice of one block per type; a flush fills the blocks in place, those of each type in
+one pass, and writes the batch over them.
 """
 
 from __future__ import annotations
@@ -335,21 +336,19 @@ class Recorder:
         layout = row_layout(joints, n_logs)
         at = {name: k for k, name in enumerate(layout)}
         # The flush takes the columns of each type out of the row buffer as one block, in
-        # the schema's order (`_groups`), and `_order` puts the blocks' columns, the
-        # buttons' and ``state`` back in the schema's order; the float32 columns are
-        # rounded to their quantum (0: kept as they are).
+        # the schema's order (`_groups`), into the batch's block of that type
+        # (`_batch_blocks`); the float32 columns are rounded to their quantum (0: kept as
+        # they are).
         self._groups = {
             kind: np.array([at[n] for n, t in columns if t == kind])
             for kind in (pa.float64(), pa.float32(), pa.int64(), pa.int32())
         }
-        pooled = [n for kind in self._groups for n, t in columns if t == kind]
-        pooled += [f"btn_{b}" for b in BUTTONS] + ["state"]
-        self._order = [pooled.index(n) for n, _ in columns]
         self._quanta = np.array([res.get(n, 0.0) for n in floats32])
         # ref_op and ref_auto, for the disagreement
         self._refs = tuple(at[f"{p}{joints[0]}"] for p in ("ref_op_", "ref_auto_", "ref_"))
         self._gap_at = floats32.index("disagreement")
         self._copied = at["step"]  # the concatenation fills the row up to the scalars
+        self._scalars_end = at["authority"] + 1
         self.rows = 0  # rows written to the stream so far
         self.batches = 0
         self._cap = int(rows_per_flush)
@@ -370,6 +369,10 @@ class Recorder:
         # The writer defers the schema message until the first batch; an empty batch puts
         # it on disk now, so even a trial killed before its first flush reads back.
         self._write(pa.RecordBatch.from_pylist([], schema=self.schema))
+        self._blocks, self._packed, self._batch = _batch_blocks(
+            self.schema, [len(g) for g in self._groups.values()], self._cap
+        )
+        self._state_at = self.schema.get_field_index("state")
         self._last_flush = monotonic()
         self.closed = False
 
@@ -402,13 +405,15 @@ class Recorder:
             ),
             out=row[: self._copied],
         )
-        k = self._copied  # the scalars, in `row_layout`'s order
-        row[k] = step.index
-        row[k + 1] = step.t
-        row[k + 2] = len(obs.held)
-        row[k + 3] = lsl_time
-        row[k + 4] = obs.claw_opening
-        row[k + 5] = cmd.authority
+        # the scalars, in `row_layout`'s order: one assignment (six cost six numpy calls)
+        row[self._copied : self._scalars_end] = (
+            step.index,
+            step.t,
+            len(obs.held),
+            lsl_time,
+            obs.claw_opening,
+            cmd.authority,
+        )
         self._btn[i] = inp.buttons
         self._state[i] = cmd.state
         self._n = i + 1
@@ -416,7 +421,15 @@ class Recorder:
             self.flush()
 
     def flush(self) -> None:
-        """Write the buffered rows as one record batch (nothing when there are none)."""
+        """Write the buffered rows as one record batch (nothing when there are none).
+
+        The batch's Arrow columns are made once (`_batch_blocks`), over blocks this
+        fills in place: each flush only writes the rows' values into them (rounded and
+        cast as `_columns` did), slices the batch to the rows there are and sets the
+        ``state`` strings. Making ~150 Arrow arrays and a batch of them anew every flush
+        cost more than the rest of the flush together. The writer has copied the batch
+        into the stream when `_write` returns, so the blocks are free to be filled again.
+        """
         n = self._n
         self._last_flush = self._monotonic()
         if n == 0 or self.closed:
@@ -426,12 +439,18 @@ class Recorder:
         # ‖ref_op − ref_auto‖ per row, vectorised here rather than per step.
         op, auto, end = self._refs
         f32[self._gap_at] = np.linalg.norm(rows[:, op:auto] - rows[:, auto:end], axis=1)
-        pool = _columns(f64, None, np.float64) + _columns(f32, self._quanta, np.float32)
-        pool += _columns(i64, None, np.int64) + _columns(i32, None, np.int32)
-        pool += _bool_columns(self._btn[:n].T)
-        pool.append(pa.array(self._state[:n], type=pa.string()))
-        arrays = [pool[k] for k in self._order]
-        self._write(pa.RecordBatch.from_arrays(arrays, schema=self.schema))
+        quanta = self._quanta
+        if quanta.any():
+            k = quanta > 0
+            f32[k] = quantize(f32[k], quanta[k, None])
+        for block, cols in zip(self._blocks, (f64, f32, i64, i32), strict=True):
+            block[:, :n] = cols  # the cast to the column's type, as np.ascontiguousarray's
+        packed = self._packed
+        packed[:, : (n + 7) // 8] = np.packbits(self._btn[:n].T, axis=1, bitorder="little")
+        batch = self._batch if n == self._cap else self._batch.slice(0, n)
+        state = pa.array(self._state[:n], type=pa.string())
+        batch = batch.set_column(self._state_at, self.schema.field(self._state_at), state)
+        self._write(batch)
         self.rows += n
         self.batches += 1
         self._n = 0
@@ -462,33 +481,33 @@ class Recorder:
         self.closed = True
 
 
-def _columns(cols: np.ndarray, quanta: np.ndarray | None, dtype: type) -> list[pa.Array]:
-    """The rows of ``cols`` (columns × rows) as Arrow columns, row k rounded to
-    ``quanta[k]`` (0: as it is), cast to ``dtype``. The cast writes them into one contiguous
-    block, and each column is a slice of one Arrow array over it: in the loop's cold
-    caches, wrapping each column with ``pa.array`` cost about 20 µs, a slice a few."""
-    if quanta is not None and quanta.any():
-        k = quanta > 0
-        cols = np.array(cols, dtype=np.float64)
-        cols[k] = quantize(cols[k], quanta[k, None])
-    block = np.ascontiguousarray(cols, dtype=dtype)
-    n = block.shape[1]
-    kind = pa.from_numpy_dtype(block.dtype)
-    whole = pa.Array.from_buffers(kind, block.size, [None, pa.py_buffer(block)])
-    return [whole.slice(k * n, n) for k in range(block.shape[0])]
-
-
-def _bool_columns(cols: np.ndarray) -> list[pa.Array]:
-    """The rows of ``cols`` (columns × rows) as Arrow boolean columns: each row's
-    bits packed on its own (Arrow's order, least significant bit first), so every column
-    starts on a byte."""
-    packed = np.ascontiguousarray(np.packbits(cols, axis=1, bitorder="little"))
-    n, width = cols.shape[1], packed.shape[1]
-    whole = pa.py_buffer(packed)
-    return [
-        pa.Array.from_buffers(pa.bool_(), n, [None, whole.slice(k * width, width)])
-        for k in range(cols.shape[0])
+def _batch_blocks(
+    schema: pa.Schema, counts: Sequence[int], cap: int
+) -> tuple[tuple[np.ndarray, ...], np.ndarray, pa.RecordBatch]:
+    """The blocks a `Recorder`'s flush fills and the batch of ``cap`` rows over them:
+    one contiguous block per type (float64, float32, int64, int32; ``counts`` columns
+    each, the schema's columns of that type in its order), one column a row of it and
+    an Arrow slice of one array over it; the buttons' bits, each column's on its own
+    bytes (Arrow's order, least significant bit first); ``state`` a placeholder the
+    flush replaces. The blocks start at 0, so a batch of fewer rows (`flush` slices
+    it) never shows what a longer one left behind in its unused bits."""
+    types = (np.float64, np.float32, np.int64, np.int32)
+    blocks = tuple(np.zeros((c, cap), dtype=t) for c, t in zip(counts, types, strict=True))
+    pool: dict[str, list[pa.Array]] = {}
+    for block in blocks:
+        kind = pa.from_numpy_dtype(block.dtype)
+        whole = pa.Array.from_buffers(kind, block.size, [None, pa.py_buffer(block)])
+        pool[str(kind)] = [whole.slice(k * cap, cap) for k in range(block.shape[0])]
+    width = (cap + 7) // 8
+    packed = np.zeros((len(BUTTONS), width), dtype=np.uint8)
+    bits = pa.py_buffer(packed)
+    pool["bool"] = [
+        pa.Array.from_buffers(pa.bool_(), cap, [None, bits.slice(k * width, width)])
+        for k in range(len(BUTTONS))
     ]
+    pool["string"] = [pa.array([""] * cap, type=pa.string())]
+    arrays = [pool[str(field.type)].pop(0) for field in schema]
+    return blocks, packed, pa.RecordBatch.from_arrays(arrays, schema=schema)
 
 
 def read_stream(path: Path) -> pa.Table | None:

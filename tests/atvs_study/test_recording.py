@@ -163,6 +163,38 @@ def test_batches_longer_than_a_byte_of_bits_keep_every_column(tmp_path, rows_per
     assert_table_equals(pq.read_table(tmp_path / SAMPLES_PARQUET), steps)
 
 
+def test_each_batch_holds_its_own_rows_though_the_flush_refills_its_blocks(tmp_path):
+    # the batch's Arrow columns are made once over blocks every flush fills again: a
+    # batch read back after later ones were written, a short one (forced by the wall
+    # clock) between full ones, and the trial's short last one all hold their own rows
+    import pyarrow as pa
+    import pyarrow.ipc
+
+    now = [0.0]
+    steps = make_steps(40, seed=8)
+    resolution = sample_resolution(sims.make("loader2d-v1").spec, N_LOGS)
+    rec = Recorder(
+        tmp_path,
+        joints=JOINTS,
+        n_logs=N_LOGS,
+        rows_per_flush=16,
+        resolution=resolution,
+        monotonic=lambda: now[0],
+    )
+    for k, s in enumerate(steps):
+        now[0] += 2.0 if k == 19 else 0.0  # rows 16-19: flushed by the clock, 4 rows
+        rec.record(s)
+    rec.abandon()  # the last 4 rows flushed, the stream left as it is
+    with pa.OSFile(str(tmp_path / SAMPLES_STREAM), "rb") as f:
+        batches = [b for b in pyarrow.ipc.open_stream(f) if b.num_rows]
+    assert [b.num_rows for b in batches] == [16, 4, 16, 4]
+    start = 0
+    for b in batches:
+        part = pa.Table.from_batches([b])
+        assert_table_equals(part, steps[start : start + b.num_rows], resolution)
+        start += b.num_rows
+
+
 def test_parquet_carries_the_checksum_of_its_rows(tmp_path):
     from analysis.integrity import CHECKSUM_KEY, samples_sha256
 
