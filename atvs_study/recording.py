@@ -348,7 +348,6 @@ class Recorder:
         self._refs = tuple(at[f"{p}{joints[0]}"] for p in ("ref_op_", "ref_auto_", "ref_"))
         self._gap_at = floats32.index("disagreement")
         self._copied = at["step"]  # the concatenation fills the row up to the scalars
-        self._scalars_end = at["authority"] + 1
         self.rows = 0  # rows written to the stream so far
         self.batches = 0
         self._cap = int(rows_per_flush)
@@ -405,15 +404,13 @@ class Recorder:
             ),
             out=row[: self._copied],
         )
-        # the scalars, in `row_layout`'s order: one assignment (six cost six numpy calls)
-        row[self._copied : self._scalars_end] = (
-            step.index,
-            step.t,
-            len(obs.held),
-            lsl_time,
-            obs.claw_opening,
-            cmd.authority,
-        )
+        k = self._copied  # the scalars, in `row_layout`'s order
+        row[k] = step.index
+        row[k + 1] = step.t
+        row[k + 2] = len(obs.held)
+        row[k + 3] = lsl_time
+        row[k + 4] = obs.claw_opening
+        row[k + 5] = cmd.authority
         self._btn[i] = inp.buttons
         self._state[i] = cmd.state
         self._n = i + 1
