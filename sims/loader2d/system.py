@@ -370,21 +370,8 @@ class Loader2D:
         if not closing:
             return ()
         holds = {i for _, i in self._tip_holds}
-        return tuple(
-            i
-            for i in sorted(holds)
-            if not any(s.collision_type == GROUND for s in self._touching(self._logs[i]))
-        )
-
-    def _touching(self, body: pymunk.Body) -> list[pymunk.Shape]:
-        out: list[pymunk.Shape] = []
-
-        def visit(arb: pymunk.Arbiter) -> None:
-            a, b = arb.shapes
-            out.append(b if a.body is body else a)
-
-        body.each_arbiter(visit)
-        return out
+        grounded = self._grounded
+        return tuple(i for i in sorted(holds) if not grounded[i])
 
     def _build(self, sc: LoaderScenario, rng: np.random.Generator) -> None:
         """A fresh world for ``sc`` (`sims.loader2d.build`), and the handles the fast paths
@@ -403,6 +390,7 @@ class Loader2D:
         self._p_logs = [b._body for b in logs.bodies]
         self._log_length, self._log_radius = list(logs.lengths), list(logs.radii)
         self._log_index = {b: i for i, b in enumerate(logs.bodies)}
+        self._grounded = [0] * len(self._logs)  # open (log, ground) contacts per log
 
     def _install_handlers(self) -> None:
         space = self.space
@@ -411,6 +399,7 @@ class Loader2D:
         for a in (LOG, HEAD, FINGER, TIP):
             for b in (POLE, GROUND):
                 space.on_collision(a, b, begin=self._contact_begin)
+        space.on_collision(LOG, GROUND, begin=self._ground_begin, separate=self._ground_separate)
 
     def _tip_begin(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         # Accept a tip–log contact only if the tip meets the log from below in the head
@@ -480,6 +469,23 @@ class Loader2D:
     def _contact_begin(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         # The impulse is known only after the solver: note the pair, resolve after the step.
         self._pending.append(arb.shapes)
+
+    # A log lies on the ground while one of its contacts with a ground shape lasts:
+    # Chipmunk calls begin on the first substep of a contact and separate on the first
+    # without it, so the count of open (log, ground) contacts is what walking the log's
+    # arbiters at a read found (`_held`: ≈ 8 µs of a read while a tip holds a log, for a
+    # Python callback per arbiter). `tests/sims/test_loader2d.py` holds the two equal.
+
+    def _ground_begin(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self._pending.append(arb.shapes)
+        self._grounded[self._log_index[arb.shapes[0].body]] += 1
+
+    def _ground_separate(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        # also called while the space is torn down, when shapes have lost their bodies
+        # (and for the bodies of a world a reset replaced, which this index never held)
+        i = self._log_index.get(arb.shapes[0].body)
+        if i is not None:
+            self._grounded[i] -= 1
 
     def _resolve_contacts(self) -> None:
         for a, b in self._pending:

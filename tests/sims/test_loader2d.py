@@ -266,3 +266,53 @@ def test_claws_opened_in_the_air_let_the_log_go(open_claws):
         assert abs(final.log_pos[0, 2] - resting) < 0.05  # back on the skids
     else:
         assert final.log_pos[0, 2] > final.grapple_pos[2] - 0.2  # still on the open tips
+
+
+def _on_ground_by_arbiters(system: Loader2D) -> list[bool]:
+    """What `Loader2D._held` asked before it counted contacts: does any shape touching a
+    log's body, walking its arbiters now, have the ground's collision type."""
+    from sims.loader2d.dimensions import GROUND
+
+    out = []
+    for body in system._logs:
+        touching: list[bool] = []
+
+        def visit(arb, body=body, touching=touching) -> None:
+            a, b = arb.shapes
+            touching.append((b if a.body is body else a).collision_type == GROUND)
+
+        body.each_arbiter(visit)
+        out.append(any(touching))
+    return out
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.9])
+def test_counted_ground_contacts_equal_the_arbiters_on_every_substep(offset, monkeypatch):
+    # `_held` counts (log, ground) contacts from begin/separate instead of walking each
+    # held log's arbiters at every read; the two must agree after every substep of a
+    # transfer (three stacked logs: the lower ones on the skids, the top one lifted off
+    # them, carried, and laid down in store B; off centre it also hits a pole).
+    step = Loader2D.step
+    checked = [0, 0]  # substeps, substeps with a log on the ground
+    top = set()  # what the last log (the top one) was seen as: on the ground or not
+
+    def step_checked(self: Loader2D, period: float, substeps: int) -> None:
+        for _ in range(substeps):
+            step(self, period / substeps, 1)
+            want = _on_ground_by_arbiters(self)
+            assert [n > 0 for n in self._grounded] == want, self.time
+            assert min(self._grounded) >= 0
+            checked[0] += 1
+            checked[1] += any(want)
+            top.add(want[-1])
+
+    monkeypatch.setattr(Loader2D, "step", step_checked)
+    system, script = transfer(offset=offset)
+    assert checked[0] > 30_000 and checked[1] > 0.99 * checked[0]
+    assert top == {False, True}  # on the lower logs, then on store B's skids
+    assert any(2 in o.held for o in script.trace)
+    # a reset tears the world down (separate callbacks of the old space): a fresh count
+    system.reset(LoaderScenario(n_logs=2), seed=1)
+    assert system._grounded == [0, 0]
+    system.step(PERIOD, SUBSTEPS)
+    assert [n > 0 for n in system._grounded] == _on_ground_by_arbiters(system)
