@@ -20,9 +20,17 @@ step at ``t = 0`` gives no derivative kick.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from sims import jit
+
 ArrayLike = float | np.ndarray
+
+# Rows of a bank's constants (`PID._consts`) and state (`PID._state`), see `_bank_update`
+_KP, _KI_DT, _D_DECAY, _D_GAIN, _U_MIN, _U_MAX = range(6)
+_U, _E1, _Y1, _Y2, _DU_D = range(5)
 
 
 class PID:
@@ -66,6 +74,19 @@ class PID:
             t_f = np.where(kd > 0, (kd / np.where(kp > 0, kp, 1.0)) / n, 0.0)
         self._d_decay = t_f / (t_f + self.dt)
         self._d_gain = kd / (t_f + self.dt)
+        self._consts = self._bank_consts()
+
+    def _bank_consts(self) -> np.ndarray | None:
+        """The constants `_bank_update` reads, one row each (``_KP`` …), or None unless
+        every gain and limit is one vector of one length (the loop's bank of joints)."""
+        parts = (self.kp, self.ki, self._d_decay, self._d_gain, self.u_min, self.u_max)
+        shape = self.kp.shape
+        if len(shape) != 1 or any(x.shape != shape for x in parts):
+            return None
+        # ki·dt is what `update` multiplies the error by: numpy forms it first too
+        return np.ascontiguousarray(
+            [self.kp, self.ki * self.dt, self._d_decay, self._d_gain, self.u_min, self.u_max]
+        )
 
     def reset(self) -> None:
         """Forget history: the next update starts from rest with ``u = 0``."""
@@ -74,9 +95,20 @@ class PID:
         self._y1: np.ndarray | None = None
         self._y2: np.ndarray | None = None
         self._du_d: np.ndarray | float = 0.0
+        self._state: np.ndarray | None = None  # `_bank_update`'s rows (``_U`` …) once started
 
     def update(self, reference: ArrayLike, measurement: ArrayLike) -> np.ndarray:
         """One control period: returns the clamped control signal ``u(t)``."""
+        state, consts = self._state, self._consts
+        if state is not None:
+            r = np.asarray(reference, dtype=float)
+            y = np.asarray(measurement, dtype=float)
+            if consts is not None and r.shape == y.shape == consts.shape[1:]:
+                u = np.empty(consts.shape[1])
+                _bank_update(r, y, consts, state, u)
+                self.u = u
+                return u
+            self._unpack_state()  # other shapes (or gains): numpy's broadcasting takes over
         r = np.asarray(reference, dtype=float)
         y = np.array(measurement, dtype=float)
         e = r - y
@@ -92,4 +124,48 @@ class PID:
         self._e1 = e
         self._y2 = self._y1
         self._y1 = y
+        if consts is not None and self.u.shape == consts.shape[1:]:
+            # from the second period on the bank's kernel carries the state
+            self._state = np.ascontiguousarray(
+                np.broadcast_arrays(self.u, self._e1, self._y1, self._y2, self._du_d)
+            )
         return self.u
+
+    def _unpack_state(self) -> None:
+        """The kernel's state back into the attributes numpy's path reads."""
+        st = self._state
+        assert st is not None
+        self.u, self._e1, self._y1, self._y2, self._du_d = (row.copy() for row in st)
+        self._state = None
+
+
+# The bank's update as one kernel (`sims.jit`): on four or seven joints numpy's per-call
+# cost was the whole cost (≈ 7 µs a period, 15 array operations and np.clip's Python).
+# Element by element it does numpy's operations in numpy's order, and clamps as np.clip
+# does (the lower bound first; a NaN stays NaN), so the floats are the same.
+
+
+@jit.kernel(f"void({jit.IN_1D}, {jit.IN_1D}, f8[:, ::1], f8[:, ::1], f8[::1])")
+def _bank_update(r, y, consts, state, u):
+    """One period of `PID.update` on a bank of joints: ``state`` (rows ``_U`` …, the
+    previous output, error, two measurements and derivative increment) is advanced in
+    place and the clamped output written to ``u``."""
+    for j in range(u.shape[0]):
+        e = r[j] - y[j]
+        du_p = consts[_KP, j] * (e - state[_E1, j])
+        du_i = consts[_KI_DT, j] * e
+        du_d = consts[_D_DECAY, j] * state[_DU_D, j] - consts[_D_GAIN, j] * (
+            y[j] - 2.0 * state[_Y1, j] + state[_Y2, j]
+        )
+        v = state[_U, j] + du_p + du_i + du_d
+        lo, hi = consts[_U_MIN, j], consts[_U_MAX, j]
+        if not (math.isnan(v) or v > lo):
+            v = lo
+        if not (math.isnan(v) or v < hi):
+            v = hi
+        u[j] = v
+        state[_U, j] = v
+        state[_E1, j] = e
+        state[_Y2, j] = state[_Y1, j]
+        state[_Y1, j] = y[j]
+        state[_DU_D, j] = du_d

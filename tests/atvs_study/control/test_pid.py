@@ -127,3 +127,107 @@ def test_vector_gains_and_limits_per_joint():
 def test_rejects_bad_filter_constant():
     with pytest.raises(ValueError, match=r"2\.\.20"):
         PID(1.0, 1.0, 0.1, dt=H, u_min=-1, u_max=1, n_filter=50)
+
+
+class NumpyPID:
+    """`PID.update` as it was before the bank's kernel (stop 34), the reference for it."""
+
+    def __init__(self, pid: PID) -> None:
+        self.p = pid
+        self.u = None
+        self.du_d = 0.0
+
+    def update(self, reference, measurement):
+        p = self.p
+        r = np.asarray(reference, dtype=float)
+        y = np.array(measurement, dtype=float)
+        e = r - y
+        if self.u is None:
+            self.u = np.zeros(np.broadcast_shapes(e.shape, p.u_min.shape, p.kp.shape))
+            self.e1 = np.zeros_like(e)
+            self.y1 = y.copy()
+            self.y2 = y.copy()
+        du_p = p.kp * (e - self.e1)
+        du_i = p.ki * p.dt * e
+        self.du_d = p._d_decay * self.du_d - p._d_gain * (y - 2.0 * self.y1 + self.y2)
+        self.u = np.clip(self.u + du_p + du_i + self.du_d, p.u_min, p.u_max)
+        self.e1 = e
+        self.y2 = self.y1
+        self.y1 = y
+        return self.u
+
+
+def _bank(rng: np.random.Generator, n: int) -> PID:
+    kp = rng.uniform(0.0, 50.0, n)
+    kd = np.where(rng.random(n) < 0.5, rng.uniform(0.0, 2.0, n), 0.0)
+    limit = rng.uniform(0.5, 500.0, n)
+    return PID(
+        kp,
+        rng.uniform(0.0, 200.0, n),
+        np.where(kp > 0, kd, 0.0),
+        dt=float(rng.choice([0.01, 0.005, 1 / 30])),
+        u_min=-limit,
+        u_max=limit,
+        n_filter=rng.uniform(2.0, 20.0, n),
+    )
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Bit for bit, signed zeros included; a NaN equals any NaN (which operand's payload
+    an addition of two NaNs keeps is the compiler's choice, in numpy's loops as well)."""
+    nan = np.isnan(a)
+    return (
+        a.shape == b.shape
+        and np.array_equal(nan, np.isnan(b))
+        and a[~nan].tobytes() == b[~nan].tobytes()
+    )
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_bank_kernel_equals_numpy_bit_for_bit(seed):
+    # the loop's bank (every gain and limit a vector) runs `_bank_update` from its
+    # second period on; it must give numpy's floats on random banks and inputs, with
+    # edge values mixed in (±0, ±inf, NaN, exact limits, huge errors that saturate),
+    # through a gain change and a reset
+    rng = np.random.default_rng(seed)
+    n = int(rng.choice([1, 4, 7]))
+    pid = _bank(rng, n)
+    ref = NumpyPID(pid)
+    edges = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 1e300, -1e300, 5e-324])
+    for k in range(300):
+        r, y = rng.normal(0.0, 2.0, n), rng.normal(0.0, 2.0, n)
+        if rng.random() < 0.1:
+            r[rng.integers(n)] = rng.choice(edges)
+        if rng.random() < 0.05:
+            y[rng.integers(n)] = rng.choice(np.r_[edges, pid.u_max[0]])
+        if k == 150:
+            pid.set_gains(pid.kp * 2.0, pid.ki * 0.5, pid.kd, n_filter=pid.n_filter)
+        if k == 220:
+            pid.reset()
+            ref = NumpyPID(pid)
+        with np.errstate(all="ignore"):  # inf − inf: numpy warns, the kernel does not
+            got = pid.update(list(r) if k % 7 == 0 else r, y)
+            want = ref.update(r, y)
+        assert _same(got, want), (k, got, want)
+    assert pid._state is not None  # the kernel ran
+
+
+def test_bank_falls_back_to_numpy_on_other_shapes():
+    # a scalar reference broadcasts over the bank in numpy; the kernel's state is handed
+    # back first, so the switch is seamless (and the kernel resumes after it)
+    rng = np.random.default_rng(5)
+    pid = _bank(rng, 4)
+    ref = NumpyPID(pid)
+    for k in range(60):
+        r = 0.3 if k in (20, 21) else rng.normal(0.0, 1.0, 4)
+        y = rng.normal(0.0, 1.0, 4)
+        assert _same(pid.update(r, y), ref.update(r, y)), k
+    assert pid._state is not None
+
+
+def test_bank_outputs_are_fresh_arrays():
+    # the loop records each period's u: a later update must not change it
+    pid = _bank(np.random.default_rng(1), 4)
+    outs = [pid.update(np.full(4, 0.1 * k), np.zeros(4)) for k in range(5)]
+    assert len({id(u) for u in outs}) == 5
+    assert not np.array_equal(outs[2], outs[4])
