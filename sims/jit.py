@@ -29,6 +29,10 @@ compiled with numba, under four rules:
   kernels is marked `jitable`: Python runs it as written, a kernel compiles it in. A
   rare branch that needs numpy's own routines (a pseudo-inverse at a singular pose)
   runs them through `objmode`, which is a no-op outside a kernel.
+
+A kernel may also call an engine's C functions by their symbols (`c_function`): the
+loader's physics substeps call Chipmunk's as pymunk's cffi layer does, without a
+Python call per function and substep.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["IN_1D", "IN_2D", "jitable", "kernel", "load", "objmode"]
+__all__ = ["IN_1D", "IN_2D", "c_function", "jitable", "kernel", "load", "objmode"]
 
 # A kernel's float array input in its signature: any layout, and read-only, which a
 # writable array matches as well (a `Plan` keeps its arc lengths read-only; a signature
@@ -51,6 +55,7 @@ IN_2D = "Array(f8, 2, 'A', readonly=True)"
 
 _jitables: list[Callable[..., Any]] = []
 _kernels: list[_Kernel] = []
+_c_functions: list[_CFunction] = []
 _loaded = False
 _lock = threading.RLock()  # a live session may plan from more than one thread
 
@@ -99,6 +104,49 @@ def kernel(signature: str) -> Callable[[F], F]:
     return wrap
 
 
+class _CFunction:
+    """A C function for kernels until `load` binds it: ``symbol`` of the shared library
+    ``library`` with the numba ``signature``; `bind` makes the library's symbols
+    visible to numba's linker and puts numba's declaration of the function in place of
+    this stand-in in ``module``. The declaration names the symbol, not an address, so
+    the kernels that call it are cached like any other and linked again in each
+    process."""
+
+    def __init__(self, module: str, symbol: str, signature: str, library: str) -> None:
+        self.module, self.symbol, self.signature, self.library = module, symbol, signature, library
+
+    def __call__(self, *args: Any) -> Any:
+        raise TypeError(f"{self.symbol} is called from kernels only")
+
+    def bind(self) -> Any:
+        from llvmlite import binding
+        from numba import types
+        from numba.core import sigutils
+
+        # the library is the one Python loaded already (same path): its symbols are
+        # made global, no second copy of the engine's state is made
+        binding.load_library_permanently(self.library)
+        args, ret = sigutils.normalize_signature(self.signature)
+        declared = types.ExternalFunction(self.symbol, ret(*args))
+        module = vars(sys.modules[self.module])
+        for name, value in list(module.items()):
+            if value is self:
+                module[name] = declared
+        return declared
+
+
+def c_function(module: str, symbol: str, signature: str, library: str) -> Any:
+    """C function ``symbol`` of ``library`` for the kernels of ``module`` (its
+    ``__name__``), typed by the numba ``signature``; bound by `load` before the kernels
+    compile. Only kernels may call it."""
+    f = _CFunction(module, symbol, signature, library)
+    with _lock:
+        _c_functions.append(f)
+        if _loaded:  # a module imported after the load: bound now
+            return f.bind()
+    return f
+
+
 def jitable(fn: F) -> F:
     """``fn`` as written when Python calls it, compiled into the kernels that call it."""
     with _lock:
@@ -116,6 +164,8 @@ def load() -> None:
         if _loaded:
             return
         _type_objmode()
+        for f in _c_functions:  # before the kernels that call them
+            f.bind()
         for fn in _jitables:  # before the kernels that compile them in
             _register(fn)
         for k in _kernels:

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import math
+import platform
+import sys
 
 import numpy as np
 import pymunk
+import pymunk._chipmunk as _chipmunk
+from pymunk._chipmunk import ffi as _ffi
 from pymunk._chipmunk import lib as _lib
 
+from sims import jit
 from sims.actuation import RECORDED_DEFAULT, JointOverrides, check_actuators, with_overrides
 from sims.base import Box, Contact, Observation, PymunkEngine, Scene
 from sims.loader2d.build import add_logs, build_machine
@@ -45,6 +50,65 @@ OPEN_CLAWS = ("hold", "drop")
 RECORDED_OPEN_CLAWS = "hold"
 
 
+# The direct motors' substeps as one kernel calling Chipmunk's C functions, as pymunk's
+# cffi layer does from Python (`Loader2D.step`): ≈ 10 Python calls a substep cost about
+# a quarter of the physics. Bodies and the space are passed as addresses. A `cpVect`
+# (two doubles) by value is declared as two doubles: on x86-64 (System V) and AArch64
+# such a struct travels in two floating-point registers exactly as two doubles do;
+# elsewhere (Windows x64 passes it by reference, 32-bit addresses) the substeps stay
+# in Python.
+DIRECT_CALLS = (
+    sys.platform != "win32"
+    and sys.maxsize > 2**32
+    and platform.machine().lower() in ("x86_64", "amd64", "aarch64", "arm64")
+)
+_CHIPMUNK = _chipmunk.__file__
+_cp_space_step = jit.c_function(__name__, "cpSpaceStep", "void(int64, float64)", _CHIPMUNK)
+_cp_set_force = jit.c_function(__name__, "cpBodySetForce", "void(int64, f8, f8)", _CHIPMUNK)
+_cp_set_torque = jit.c_function(__name__, "cpBodySetTorque", "void(int64, f8)", _CHIPMUNK)
+_cp_angle = jit.c_function(__name__, "cpBodyGetAngle", "f8(int64)", _CHIPMUNK)
+_cp_angular_velocity = jit.c_function(__name__, "cpBodyGetAngularVelocity", "f8(int64)", _CHIPMUNK)
+_cp_apply_local = jit.c_function(
+    __name__, "cpBodyApplyForceAtLocalPoint", "void(int64, f8, f8, f8, f8)", _CHIPMUNK
+)
+
+
+@jit.jitable
+def _speed_term(w, w_opt, inv_w2, two):
+    """Eq. 5.5's speed factor ``exp(−(|ω| − ω_opt)²/ω_width²)`` as the Python substeps
+    compute it, squaring with C ``pow``. ``two`` is 2.0, passed in: with a constant
+    exponent of 2 LLVM turns the kernel's ``pow`` into a product, which rounds
+    differently for about one value in 1200."""
+    return math.exp(-math.pow(abs(w) - w_opt, two) * inv_w2)
+
+
+@jit.kernel(
+    "int64(int64[::1], float64, float64, float64, float64, float64, float64, float64,"
+    " float64, int64, int64[::1])"
+)
+def _motor_substeps(bodies, f_trolley, f_hoist, g_rot, f_claw, w_opt, inv_w2, two, dt, n, began):
+    """Up to ``n`` substeps of ``dt`` with the direct motors' held efforts (`Loader2D.step`
+    for what each call does); ``bodies`` holds the space's, trolley's, mast's, head's and
+    rod's addresses, ``two`` is 2.0 (`_speed_term`). Returns the substeps done: it
+    stops after one in which a contact began (``began[0]`` set by a begin callback),
+    whose impulse Python reads next."""
+    space, trolley, mast, head, rod = bodies[0], bodies[1], bodies[2], bodies[3], bodies[4]
+    for k in range(n):
+        _cp_set_force(trolley, f_trolley, -f_hoist)
+        _cp_set_force(mast, 0.0, f_hoist)
+        if g_rot != 0.0:
+            w = _cp_angular_velocity(head)
+            _cp_set_torque(head, g_rot * _speed_term(w, w_opt, inv_w2, two))
+        if f_claw != 0.0:
+            a = _cp_angle(head)
+            _cp_set_force(rod, f_claw * math.sin(a), -f_claw * math.cos(a))
+            _cp_apply_local(head, 0.0, f_claw, 0.0, 0.0)
+        _cp_space_step(space, dt)
+        if began[0] != 0:
+            return k + 1
+    return n
+
+
 def _y_quat(angle: float) -> np.ndarray:
     """(w, x, y, z) for a counter-clockwise angle in the x–z picture (rotation about −y)."""
     return np.array([math.cos(0.5 * angle), 0.0, -math.sin(0.5 * angle), 0.0])
@@ -75,6 +139,7 @@ class Loader2D:
         self.hydraulic = check_actuators(actuators) == "hydraulic"
         self.spec = with_overrides(make_spec(hydraulic=self.hydraulic), joints)
         self.iterations = iterations
+        self.direct_calls = DIRECT_CALLS  # False: `step` keeps its substeps in Python
         self._scenario = LoaderScenario()
         self._u = [0.0, 0.0, 0.0, 0.0]
         self.reset()
@@ -139,15 +204,41 @@ class Loader2D:
     def step(self, period: float, substeps: int) -> None:
         """One control period in ``substeps`` equal substeps, control signals held.
 
-        The substep loop calls Chipmunk through pymunk's cffi ``lib`` directly: pymunk's
-        property setters and ``Space.step`` cost about as much Python as the physics of
-        this small world (the bookkeeping ``Space.step`` adds — deferred adds/removes,
-        post-step callbacks — is never used here).
+        The substeps call Chipmunk's functions directly, not pymunk's: its property
+        setters and ``Space.step`` cost about as much Python as the physics of this
+        small world (the bookkeeping ``Space.step`` adds — deferred adds/removes,
+        post-step callbacks — is never used here). The direct motors' substeps run in
+        one kernel (`_motor_substeps`), which hands back to Python after a substep in
+        which a contact began, so its impulse is read at that substep as before; the
+        hydraulic drive's, and the direct motors' where the kernel cannot call
+        Chipmunk (`DIRECT_CALLS`), go through pymunk's cffi ``lib`` from Python.
         """
         dt = period / substeps
         if self.hydraulic:
             self._step_hydraulic(dt, substeps)
             return
+        if not self.direct_calls:
+            self._step_python(dt, substeps)
+            return
+        f_trolley, f_hoist, g_rot, f_claw = self._gain
+        w_opt, inv_w2, bodies, began = self._w_opt, self._inv_w2, self._addresses, self._began
+        t, done = self._t, 0
+        while done < substeps:
+            k = _motor_substeps(
+                bodies, f_trolley, f_hoist, g_rot, f_claw, w_opt, inv_w2, 2.0, dt,
+                substeps - done, began,
+            )  # fmt: skip
+            for _ in range(k):
+                t += dt
+            done += k
+            if self._pending:
+                self._t = t
+                self._resolve_contacts()
+        self._t = t
+
+    def _step_python(self, dt: float, substeps: int) -> None:
+        """`step`'s substeps in Python through pymunk's cffi ``lib``: where the kernel's
+        direct calls are not made (`DIRECT_CALLS`), and the kernel's reference."""
         space_step, space_p = _lib.cpSpaceStep, self._p_space
         set_force, set_torque = _lib.cpBodySetForce, _lib.cpBodySetTorque
         get_w, get_angle = _lib.cpBodyGetAngularVelocity, _lib.cpBodyGetAngle
@@ -383,6 +474,12 @@ class Loader2D:
         self._trolley, self._mast, self._head, self._rod = m.trolley, m.mast, m.head, m.rod
         self._p_trolley, self._p_mast = m.trolley._body, m.mast._body
         self._p_head, self._p_rod = m.head._body, m.rod._body
+        self._addresses = np.array(
+            [int(_ffi.cast("uintptr_t", p)) for p in (self._p_space, self._p_trolley,
+             self._p_mast, self._p_head, self._p_rod)],
+            dtype=np.int64,
+        )  # fmt: skip
+        self._began = np.zeros(1, dtype=np.int64)  # set by a begin callback (`step`)
         self._claws, self._tips = list(m.claws), list(m.tips)
         self._tip_index = {m.tips[0]: 0, m.tips[1]: 1}
         logs = add_logs(self.space, self._names, sc, rng)
@@ -467,8 +564,10 @@ class Loader2D:
         self._tip_passing.discard(key)  # type: ignore[arg-type]
 
     def _contact_begin(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        # The impulse is known only after the solver: note the pair, resolve after the step.
+        # The impulse is known only after the solver: note the pair, resolve after the step
+        # (and tell the substep kernel to return to Python after it).
         self._pending.append(arb.shapes)
+        self._began[0] = 1
 
     # A log lies on the ground while one of its contacts with a ground shape lasts:
     # Chipmunk calls begin on the first substep of a contact and separate on the first
@@ -477,7 +576,7 @@ class Loader2D:
     # Python callback per arbiter). `tests/sims/test_loader2d.py` holds the two equal.
 
     def _ground_begin(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        self._pending.append(arb.shapes)
+        self._contact_begin(arb, space, data)
         self._grounded[self._log_index[arb.shapes[0].body]] += 1
 
     def _ground_separate(self, arb: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
@@ -501,3 +600,4 @@ class Loader2D:
                 Contact(t=self._t, a=self._names[a], b=self._names[b], impulse=found[0])
             )
         self._pending.clear()
+        self._began[0] = 0

@@ -12,8 +12,10 @@ import sims
 from atvs_study.command import Command
 from atvs_study.loop import Loop, velocity_controller
 from atvs_study.operators.base import NullOperator, OperatorInput
+from sims import jit
 from sims.base import Observation
 from sims.loader2d import LOG_DENSITY, SKID_TOP, Loader2D, LoaderScenario
+from sims.loader2d.system import DIRECT_CALLS, _speed_term
 from sims.motors import MotorDrive
 from tests.sims.checker import check_determinism, check_stability, check_system
 
@@ -316,3 +318,106 @@ def test_counted_ground_contacts_equal_the_arbiters_on_every_substep(offset, mon
     assert system._grounded == [0, 0]
     system.step(PERIOD, SUBSTEPS)
     assert [n > 0 for n in system._grounded] == _on_ground_by_arbiters(system)
+
+
+def _bodies_state(system: Loader2D) -> list[tuple[float, ...]]:
+    return [
+        (*b.position, b.angle, *b.velocity, b.angular_velocity, *b.force, b.torque)
+        for b in system.space.bodies
+    ]
+
+
+def _twins(**kwargs) -> tuple[Loader2D, Loader2D]:
+    """The substep kernel's system and one stepping in Python (its reference)."""
+    fast, slow = Loader2D(**kwargs), Loader2D(**kwargs)
+    slow.direct_calls = False
+    return fast, slow
+
+
+@pytest.mark.skipif(not DIRECT_CALLS, reason="the kernel's direct Chipmunk calls")
+@pytest.mark.parametrize("seed", range(4))
+def test_substep_kernel_equals_python_substeps_bit_for_bit(seed):
+    # `_motor_substeps` against `Loader2D._step_python` on random signals with edge
+    # values (±0, tiny, ±inf: the efforts saturate, huge) held for random substep counts,
+    # three stacked logs knocked about: every body's state after every period and every
+    # contact (time, impulse) the same
+    rng = np.random.default_rng(seed)
+    fast, slow = _twins(open_claws="drop" if seed % 2 else "hold")
+    for s in (fast, slow):
+        s.reset(LoaderScenario(n_logs=3), seed=seed)
+    edges = np.array([0.0, -0.0, 1e-300, -5e-324, np.inf, -np.inf, 1e6])
+    contacts = 0
+    for k in range(1500):
+        u = rng.normal(0.0, 1.0, 4) * rng.choice([0.0, 0.01, 1.0, 30.0], 4)
+        if rng.random() < 0.1:
+            u[rng.integers(4)] = rng.choice(edges)
+        n = int(rng.choice([1, 2, 5, 10]))
+        for s in (fast, slow):
+            s.actuate(u)
+            s.step(0.01, n)
+        a, b = fast.read(), slow.read()
+        assert _bodies_state(fast) == _bodies_state(slow), k
+        assert a.contacts == b.contacts and a.t == b.t and a.held == b.held, k
+        contacts += len(a.contacts)
+    assert contacts > 0  # the kernel handed back to Python for them (more: the transfer)
+
+
+@pytest.mark.skipif(not DIRECT_CALLS, reason="the kernel's direct Chipmunk calls")
+def test_substep_kernel_scripted_transfer_equals_python(monkeypatch):
+    # the off-centre transfer (grasp, carry, a pole hit in store B, release) with the
+    # kernel and with Python substeps: the same trace, observation by observation
+    traces = []
+    for direct in (True, False):
+        monkeypatch.setattr(Loader2D, "direct_calls", direct, raising=False)
+        monkeypatch.setattr("sims.loader2d.system.DIRECT_CALLS", direct)
+        system, script = transfer(offset=0.9)
+        assert system.direct_calls is direct
+        traces.append(script.trace)
+    assert len(traces[0]) == len(traces[1]) > 1000
+    for a, b in zip(*traces, strict=True):
+        assert a.t == b.t and a.contacts == b.contacts and a.held == b.held
+        for name in ("q", "qd", "tip", "grapple_pos", "grapple_quat", "log_pos", "log_quat"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), (a.t, name)
+
+
+def _speed_terms(w, w_opt, inv_w2, two, out):
+    for i in range(w.shape[0]):
+        out[i] = _speed_term(w[i], w_opt, inv_w2, two)
+
+
+def test_compiled_speed_term_equals_python_pow():
+    # eq. 5.5's speed factor as the substep kernel compiles it against the Python
+    # substeps' expression, on the rotator's speeds and edge values; a product in place
+    # of C pow (LLVM's rewrite of a constant exponent 2) differs for ~1 in 8000 here
+    import numba
+
+    jit.load()  # `_speed_term` is registered for kernels
+    kernel = numba.njit(_speed_terms)
+    rng = np.random.default_rng(3)
+    w = np.r_[rng.uniform(-1.2, 1.2, 400_000), [0.0, -0.0, np.inf, -np.inf, np.nan, 1e150]]
+    for w_opt, inv_w2 in ((0.0, 0.25), (0.4, 1.0 / 0.7**2)):
+        got = np.empty_like(w)
+        kernel(w, w_opt, inv_w2, 2.0, got)
+        want = np.array([math.exp(-((abs(x) - w_opt) ** 2) * inv_w2) for x in w.tolist()])
+        nan = np.isnan(want)
+        assert np.array_equal(nan, np.isnan(got))
+        assert got[~nan].tobytes() == want[~nan].tobytes()
+
+
+@pytest.mark.skipif(not DIRECT_CALLS, reason="the kernel's direct Chipmunk calls")
+def test_substep_kernel_speed_term_equals_python():
+    # the hinge motor's speed term (eq. 5.5) over the rotator's speed range: Python
+    # squares with C pow, which differs from a product for about one value in a thousand
+    rng = np.random.default_rng(11)
+    fast, slow = _twins()
+    for s in (fast, slow):
+        s.reset(LoaderScenario(n_logs=0), seed=0)
+    limit = fast.spec.joints[2].speed_limit
+    for k in range(20_000):
+        w = float(rng.uniform(-1.5, 1.5) * limit)
+        u = np.array([0.0, 0.0, rng.normal(0.0, 1.0), 0.0])
+        for s in (fast, slow):
+            s._head.angular_velocity = w
+            s.actuate(u)
+            s.step(0.001, 1)
+        assert _bodies_state(fast) == _bodies_state(slow), (k, w)
