@@ -58,6 +58,18 @@ class GantryKinematics:
         self.lower = lower
         self.upper = upper
         self._jac = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+        # the two TIP joints' ranges as floats (`joint_velocities`), if there are two
+        self._ranges = (
+            tuple(
+                zip(
+                    np.asarray(lower, float).tolist(),
+                    np.asarray(upper, float).tolist(),
+                    strict=True,
+                )
+            )
+            if np.shape(lower) == np.shape(upper) == (2,)
+            else None
+        )
 
     def tip(self, q_tip: np.ndarray) -> np.ndarray:
         return np.array([q_tip[0], 0.0, q_tip[1]])
@@ -78,6 +90,18 @@ class GantryKinematics:
         return q
 
     def joint_velocities(self, q_tip: np.ndarray, v_tip: np.ndarray) -> np.ndarray:
+        ranges = self._ranges
+        if ranges is not None and len(q_tip) == 2:
+            # the gantry's two joints on plain floats (the masks' comparisons, without
+            # their numpy calls); another joint count broadcasts through numpy below
+            (lo_x, hi_x), (lo_z, hi_z) = ranges
+            q_x, q_z = np.asarray(q_tip, float).tolist()
+            v_x, v_z = float(v_tip[0]), float(v_tip[2])
+            if (q_x >= hi_x and v_x > 0) or (q_x <= lo_x and v_x < 0):
+                v_x = 0.0
+            if (q_z >= hi_z and v_z > 0) or (q_z <= lo_z and v_z < 0):
+                v_z = 0.0
+            return np.array([v_x, v_z])
         qd = np.array([v_tip[0], v_tip[2]], dtype=float)
         blocked = ((q_tip >= self.upper) & (qd > 0)) | ((q_tip <= self.lower) & (qd < 0))
         qd[blocked] = 0.0
