@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs",
         type=int,
         default=1,
-        help="worker processes for --check-error-rates (default 1; the rates do not depend on it)",
+        help="worker processes for the trials' metrics, the comparisons, --check-error-rates "
+        "and the figures (default 1; the report does not depend on it)",
     )
     return p
 

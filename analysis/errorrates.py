@@ -17,8 +17,6 @@ analyses the real data, and Holm runs over the metric's own contrasts.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import partial
 
@@ -29,6 +27,7 @@ from analysis.catalogue import Metric
 from analysis.models import MODE, SUBJECT, ModelFit, fit_model
 from analysis.plan import AnalysisPlan
 from analysis.stats import holm
+from analysis.workers import Workers
 
 DEFAULT_SIMULATIONS = 200
 
@@ -122,6 +121,7 @@ def simulate_error_rates(
     seed: int = 0,
     progress: bool = False,
     jobs: int = 1,
+    workers: Workers | None = None,
 ) -> ErrorRates:
     """False-positive rate and power of one metric's primary tests (see module doc).
 
@@ -130,8 +130,8 @@ def simulate_error_rates(
 
     ``data`` is the metric's long table (``analysis.stats.analysis_values``) and ``fit``
     the model fitted to it. Every study is drawn first, in one sequence from the seeded
-    generator, and then analysed in ``jobs`` processes, so the rates do not depend on
-    ``jobs``.
+    generator, and then analysed in ``jobs`` processes (or in ``workers``, a pool the
+    caller keeps for more than this check), so the rates do not depend on ``jobs``.
     """
     rng = np.random.default_rng([seed, *metric.name.encode()])
     gaussian = metric.kind in ("continuous", "time") and "Intercept" in fit.baseline
@@ -147,7 +147,12 @@ def simulate_error_rates(
         if gaussian:
             studies.append(data.assign(y=gaussian_draw(data, fit, effects, rng)))
     analyse = partial(primary_pvalues, metric.kind, modes=modes, pairs=pairs, alpha=plan.alpha)
-    pvalues = _map(analyse, studies, jobs, f"error rates {metric.name}" if progress else None)
+    label = f"error rates {metric.name}" if progress else None
+    if workers is None:
+        with Workers(jobs) as own:
+            pvalues = _map(analyse, studies, own, label)
+    else:
+        pvalues = _map(analyse, studies, workers, label)
     nulls = pvalues[:: 2 if gaussian else 1]
     alts = pvalues[1::2] if gaussian else []
     null_hits = [p < plan.alpha for p in nulls]
@@ -177,24 +182,21 @@ def simulate_error_rates(
 def _map(
     analyse: Callable[[pd.DataFrame], np.ndarray],
     studies: list[pd.DataFrame],
-    jobs: int,
+    workers: Workers,
     label: str | None,
 ) -> list[np.ndarray]:
-    """``analyse`` of every study in order, in ``jobs`` processes, with a progress bar
-    when ``label`` is given."""
+    """``analyse`` of every study in order, in ``workers``, with a progress bar when
+    ``label`` is given."""
     bar = None
     if label:
         from tqdm import tqdm
 
         bar = tqdm(total=len(studies), desc=label, unit="fit", leave=False)
     out = []
-    with ProcessPoolExecutor(max_workers=jobs) if jobs > 1 else nullcontext() as pool:
-        chunk = max(1, len(studies) // (4 * jobs))
-        results = pool.map(analyse, studies, chunksize=chunk) if pool else map(analyse, studies)
-        for p in results:
-            out.append(p)
-            if bar:
-                bar.update()
+    for p in workers.map(analyse, studies):
+        out.append(p)
+        if bar:
+            bar.update()
     if bar:
         bar.close()
     return out

@@ -12,8 +12,11 @@ run every page and every table says the participants are simulated.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -33,6 +36,7 @@ from analysis.stats import (
     order_balance,
 )
 from analysis.table import TrialTable, build_trial_table, write_table
+from analysis.workers import SERIAL, Workers
 
 PLOTS = "plots"
 
@@ -104,26 +108,32 @@ def analyse(
     error_rate_sims: int = 0,
     progress: bool = False,
     jobs: int = 1,
+    workers: Workers | None = None,
 ) -> list[StudyResults]:
     """Statistics and figures per study found in ``data`` (the keyword options are those
-    of ``atvs analyze``)."""
+    of ``atvs analyze``; ``workers``, when given, is the pool the comparisons, the
+    simulated studies and the figures run in, else ``jobs`` processes are started)."""
+    if workers is None:
+        with Workers(jobs) as own:
+            return analyse(
+                data, tt, out_dir, seed=seed, protocol=protocol,
+                error_rate_sims=error_rate_sims, progress=progress, workers=own,
+            )  # fmt: skip
     results = []
     for study, table in tt.table.groupby("study", sort=True):
         study = str(study)
         plan = study_plan(data, study, protocol)
         modes = mode_order(table, plan.reference, plan.modes)
-        comparisons = [
-            compare_modes(table, metric, modes=modes, plan=plan, seed=seed)
-            for metric in METRICS.values()
-        ]
         tlx_table = data.tlx.loc[data.tlx["study"] == study]
-        tlx = (
-            compare_modes(tlx_table, RAW_TLX, modes=modes, plan=plan, seed=seed)
-            if not tlx_table.empty
-            else None
-        )
-        scored = questionnaire_comparisons(data.scores, study, modes, plan, seed)
-        every = [*comparisons, *([tlx] if tlx else []), *scored]
+        asked = [(table, metric) for metric in METRICS.values()]
+        if not tlx_table.empty:
+            asked.append((tlx_table, RAW_TLX))
+        asked += questionnaire_values(data.scores, study)
+        compare = partial(_compare, modes=modes, plan=plan, seed=seed)
+        every = list(workers.map(compare, asked))
+        comparisons = every[: len(METRICS)]
+        tlx = every[len(METRICS)] if not tlx_table.empty else None
+        scored = every[len(METRICS) + (tlx is not None) :]
         simulated = is_simulated(table)
         contrasts = contrast_table(every, plan).assign(study=study, simulated=simulated)
         rates = []
@@ -133,10 +143,10 @@ def analyse(
                     rates.append(
                         simulate_error_rates(
                             cmp.data, cmp.metric, cmp.modes, cmp.pairs, plan, cmp.fit,
-                            n=error_rate_sims, seed=seed, progress=progress, jobs=jobs,
+                            n=error_rate_sims, seed=seed, progress=progress, workers=workers,
                         )
                     )  # fmt: skip
-        figures = _figures(study, table, tt, comparisons, tlx_table, out_dir, modes)
+        figures = _figures(study, table, tt, comparisons, tlx_table, out_dir, modes, workers)
         results.append(
             StudyResults(
                 study, modes, plan, table, comparisons, tlx, order_balance(table),
@@ -146,19 +156,24 @@ def analyse(
     return results
 
 
-def questionnaire_comparisons(
-    scores: pd.DataFrame, study: str, modes: list[str], plan: AnalysisPlan, seed: int
-) -> list[Comparison]:
-    """Every score of a questionnaire asked after each block, compared between the modes
-    like the task metrics (exploratory; its direction is not declared, so the verdict
-    says higher or lower)."""
+def _compare(
+    asked: tuple[pd.DataFrame, Metric], *, modes: list[str], plan: AnalysisPlan, seed: int
+) -> Comparison:
+    """`compare_modes` of one (table, metric) pair; what a worker process runs."""
+    table, metric = asked
+    return compare_modes(table, metric, modes=modes, plan=plan, seed=seed)
+
+
+def questionnaire_values(scores: pd.DataFrame, study: str) -> list[tuple[pd.DataFrame, Metric]]:
+    """Every score of a questionnaire asked after each block as a table and metric to
+    compare between the modes like the task metrics (exploratory; its direction is not
+    declared, so the verdict says higher or lower)."""
     after = scores.loc[(scores["study"] == study) & (scores["placement"] == "after_block")]
     out = []
     for (instrument, score), g in after.groupby(["instrument", "score"], sort=True):
         name = f"{instrument}_{score}" if instrument != score else str(score)
         metric = Metric(name, "score", 0, "continuous", f"{instrument} questionnaire: {score}")
-        values = g.rename(columns={"value": name}).assign(excluded="")
-        out.append(compare_modes(values, metric, modes=modes, plan=plan, seed=seed))
+        out.append((g.rename(columns={"value": name}).assign(excluded=""), metric))
     return out
 
 
@@ -170,11 +185,12 @@ def _figures(
     tlx_table: pd.DataFrame,
     out_dir: Path,
     modes: list[str],
+    workers: Workers = SERIAL,
 ) -> dict[str, str]:
-    """The figures of one study, by caption (seven parameters: what one study's figures
-    are drawn from, each a different table)."""
+    """The figures of one study, by caption, drawn in ``workers`` (eight parameters: what
+    one study's figures are drawn from, each a different table, and where)."""
     base = out_dir / PLOTS / slug(study)
-    figs: dict[str, Path] = {}
+    figs: dict[str, tuple[Callable[..., Path], tuple[Any, ...]]] = {}
     for cmp in comparisons:
         name, unit = cmp.metric.name, cmp.metric.unit
         if not cmp.modes:
@@ -183,24 +199,32 @@ def _figures(
         if cmp.metric.kind == "time":
             values = cmp.data
             limit = float(np.nanmax(values["limit"])) if len(values) else float("nan")
-            figs[name] = plots.completion_curves(values, cmp.modes, limit, path)
+            figs[name] = plots.completion_curves, (values, cmp.modes, limit, path)
         elif cmp.metric.kind in ("binary", "count") and cmp.fit is not None:
-            figs[name] = plots.estimates_by_mode(cmp.fit.mode_estimates, name, unit, path)
+            figs[name] = plots.estimates_by_mode, (cmp.fit.mode_estimates, name, unit, path)
         elif np.isfinite(table[name].to_numpy(dtype=float)).any():
-            figs[name] = plots.metric_by_mode(table, name, cmp.modes, unit, path)
+            figs[name] = plots.metric_by_mode, (table, name, cmp.modes, unit, path)
     if not tlx_table.empty:
         tlx = tlx_table.assign(excluded="")
-        figs[RAW_TLX.name] = plots.metric_by_mode(
+        figs[RAW_TLX.name] = plots.metric_by_mode, (
             tlx, RAW_TLX.name, modes, RAW_TLX.unit, base / "mode-raw_tlx.png"
-        )
-    figs["tip paths per mode"] = plots.tip_paths(table, tt.traces, modes, base / "tip-paths.png")
-    figs["learning curve: completion time"] = plots.learning_curve(
+        )  # fmt: skip
+    traces = {t: tt.traces[t] for t in table["trial_id"] if t in tt.traces}  # this study's
+    figs["tip paths per mode"] = plots.tip_paths, (table, traces, modes, base / "tip-paths.png")
+    figs["learning curve: completion time"] = plots.learning_curve, (
         table, "completion_time", modes, "s", base / "learning-completion_time.png"
-    )
-    figs["authority over time"] = plots.authority_over_time(
-        table, tt.traces, modes, base / "authority.png"
-    )
-    return {k: p.relative_to(out_dir).as_posix() for k, p in figs.items()}
+    )  # fmt: skip
+    figs["authority over time"] = plots.authority_over_time, (
+        table, traces, modes, base / "authority.png"
+    )  # fmt: skip
+    drawn = workers.map(_draw, figs.values())
+    return {k: p.relative_to(out_dir).as_posix() for k, p in zip(figs, drawn, strict=True)}
+
+
+def _draw(figure: tuple[Callable[..., Path], tuple[Any, ...]]) -> Path:
+    """One figure: a plot function of `analysis.plots` and its arguments."""
+    draw, args = figure
+    return draw(*args)
 
 
 def make_report(
@@ -216,18 +240,20 @@ def make_report(
 ) -> Path:
     """Read ``data_dir``, analyse it and write the report; returns ``index.html``'s path.
     ``xdf`` files are imported with the sessions' own (`analysis.load.load_study`);
-    ``jobs`` processes analyse the simulated studies of ``error_rate_sims``.
+    ``jobs`` processes compute the trials' metrics, the comparisons, the simulated
+    studies of ``error_rate_sims`` and the figures (the report does not depend on it).
 
     Raises ``analysis.load.DataError`` when ``data_dir`` holds no trials or its protocol's
     ``[analysis]`` table is invalid.
     """
     out = Path(out_dir)
     data = load_study(data_dir, progress=progress, xdf=xdf)
-    tt = build_trial_table(data, progress=progress)
-    results = analyse(
-        data, tt, out, seed=seed, protocol=protocol, error_rate_sims=error_rate_sims,
-        progress=progress, jobs=jobs,
-    )  # fmt: skip
+    with Workers(jobs) as workers:  # one pool for the trials, comparisons, studies, figures
+        tt = build_trial_table(data, progress=progress, workers=workers)
+        results = analyse(
+            data, tt, out, seed=seed, protocol=protocol, error_rate_sims=error_rate_sims,
+            progress=progress, workers=workers,
+        )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     simulated = is_simulated(tt.table)
     # a study run by simulated operators is simulated as a whole, damaged trials included

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from analysis.catalogue import METRICS
-from analysis.load import DamagedData, Problem, StudyData
+from analysis.load import DamagedData, Problem, StudyData, read_samples
 from analysis.trial_metrics import trial_metrics
+from analysis.workers import SERIAL, Workers
 from analysis.xdf import SUMMARY_PREFIX as EXTERNAL_PREFIX
 
 DESIGN_COLUMNS = (
@@ -80,43 +82,74 @@ def exclusion_reason(row: pd.Series) -> str:
     return ""
 
 
-def build_trial_table(study: StudyData, *, progress: bool = False) -> TrialTable:
-    """Compute the metrics of every trial of ``study``."""
+def build_trial_table(
+    study: StudyData, *, progress: bool = False, workers: Workers = SERIAL
+) -> TrialTable:
+    """Compute the metrics of every trial of ``study`` (the trials in ``workers``)."""
     rows = []
     traces: dict[str, pd.DataFrame] = {}
     trials = study.trials
-    iterator = trials.itertuples(index=False)
+    events = _events_by_trial(study.events)
+    empty = study.events.iloc[:0].reset_index(drop=True)
+    items = [
+        (row, events.get(row["trial_id"], empty) if row["has_events"] else None)
+        for row in (t._asdict() for t in trials.itertuples(index=False))
+    ]
+    results = workers.map(_trial_row, items)
     if progress and len(trials) > 1:
         from tqdm import tqdm
 
-        iterator = tqdm(iterator, total=len(trials), unit="trial", desc="metrics", leave=False)
-    for trial in iterator:
-        row = trial._asdict()
-        samples = None
-        if not row["damage"] and row["samples"] != "missing":
-            try:
-                samples = study.samples(row["trial_id"])
-            except DamagedData as damage:  # found only when the data are read
-                row["damage"] = damage.kind
-                study.problems.append(
-                    Problem(row["dir"], damage.kind, f"trial {row['index']}: {damage}; left out")
-                )
-        events = study.events_of(row["trial_id"]) if row["has_events"] else None
-        if row["damage"]:  # no number of a damaged trial is used, none is shown
-            values = trial_metrics(None, None, None)
-        else:
-            values = trial_metrics(samples, events, row["outcome"])
-        row.update(values)
-        row["excluded"] = exclusion_reason(pd.Series(row))
+        results = tqdm(results, total=len(trials), unit="trial", desc="metrics", leave=False)
+    for row, problem, trace in results:
+        if problem is not None:
+            study.problems.append(problem)
         rows.append(row)
-        if samples is not None and not samples.empty:
-            traces[row["trial_id"]] = _trace(samples)
+        if trace is not None:
+            traces[row["trial_id"]] = trace
     table = pd.DataFrame(rows)
     # the summaries of imported XDF streams (`analysis.xdf`) ride along after the metrics
     external = [c for c in table.columns if str(c).startswith(EXTERNAL_PREFIX)]
     table = table[[*DESIGN_COLUMNS, *METRICS, *external]]
     table = table.astype({c: "float64" for c in METRICS})
     return TrialTable(table=table, traces=traces)
+
+
+def _events_by_trial(events: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Each trial's events in time order (as `StudyData.events_of` gives them), split
+    once rather than by a scan of every event per trial."""
+    return {
+        str(tid): group.reset_index(drop=True)
+        for tid, group in events.groupby("trial_id", sort=False)
+    }
+
+
+def _trial_row(
+    item: tuple[dict[str, Any], pd.DataFrame | None],
+) -> tuple[dict[str, Any], Problem | None, pd.DataFrame | None]:
+    """One trial's row of the table (its design columns, metrics and exclusion), the
+    problem its samples showed when read (if any) and its plot trace (if it has
+    samples). ``item`` is the trial's row of `StudyData.trials` and its events (None
+    when it has no events file); a worker process runs this."""
+    row, events = item
+    row = dict(row)
+    samples = None
+    problem = None
+    if not row["damage"] and row["samples"] != "missing":
+        expected = row["samples_recorded"]
+        count = None if expected is None or pd.isna(expected) else int(expected)
+        try:
+            samples = read_samples(Path(str(row["dir"])), expected_rows=count)
+        except DamagedData as damage:  # found only when the data are read
+            row["damage"] = damage.kind
+            problem = Problem(row["dir"], damage.kind, f"trial {row['index']}: {damage}; left out")
+    if row["damage"]:  # no number of a damaged trial is used, none is shown
+        values = trial_metrics(None, None, None)
+    else:
+        values = trial_metrics(samples, events, row["outcome"])
+    row.update(values)
+    row["excluded"] = exclusion_reason(pd.Series(row))
+    trace = _trace(samples) if samples is not None and not samples.empty else None
+    return row, problem, trace
 
 
 def _trace(samples: pd.DataFrame) -> pd.DataFrame:

@@ -108,3 +108,20 @@ def test_tip_paths_add_a_top_view_when_the_tip_moves_sideways(tmp_path):
         tip_paths(table, {"a": flat, "b": slewing}, ["manual", "trajectory"], tmp_path / "both.png")
     )
     assert both.shape[0] == 2 * side.shape[0]  # a second row of panels: the top view
+
+
+def test_report_is_the_same_in_two_processes_as_in_one(damaged_study: Path, tmp_path: Path):
+    """Every file of the report (tables, page, figures) byte for byte, whatever --jobs:
+    the trials, comparisons, simulated studies and figures run in the pool in pieces,
+    and the problems found only when the samples are read come back in trial order."""
+    from analysis.report import make_report
+
+    one, two = tmp_path / "one", tmp_path / "two"
+    make_report(damaged_study, one, seed=3, error_rate_sims=4, jobs=1)
+    make_report(damaged_study, two, seed=3, error_rate_sims=4, jobs=2)
+    files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    assert any(f.suffix == ".png" for f in files) and (one / "error_rates.csv").is_file()
+    assert pd.read_csv(one / "problems.csv")["kind"].nunique() > 1
+    for f in files:
+        assert (one / f).read_bytes() == (two / f).read_bytes(), f
