@@ -16,7 +16,8 @@ trial monitor uses it and writes the ``delivered`` event.
 
 from __future__ import annotations
 
-from collections.abc import Collection
+import math
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,19 @@ def placed(log_pos: np.ndarray, held: Collection[int], target: TargetBox) -> lis
     ]
 
 
+def log_speeds(
+    pos: Sequence[Sequence[float]], prev: Sequence[Sequence[float]], period: float
+) -> list[float]:
+    """Each log centre's speed over the last period (m/s): the distance from ``prev`` to
+    ``pos`` over ``period``, its squares summed left to right from x — numpy's
+    ``norm(pos - prev, axis=1) / period`` bit for bit on this host, without its calls."""
+    out = []
+    for (x, y, z), (px, py, pz) in zip(pos, prev, strict=True):
+        dx, dy, dz = x - px, y - py, z - pz
+        out.append(math.sqrt(dx * dx + dy * dy + dz * dz) / period)
+    return out
+
+
 class DeliveryWatch:
     """The trial's delivered logs, fed one observation per control period.
 
@@ -68,14 +82,16 @@ class DeliveryWatch:
     ) -> None:
         self.target, self.period = target, period
         self.rest_speed, self.settle_time = rest_speed, settle_time
-        n_logs = first_pos.shape[0]
-        self._prev_pos = first_pos.copy()
-        self._rest = np.zeros(n_logs)  # seconds each log has rested placed
-        self._delivered = np.zeros(n_logs, dtype=bool)
+        # Plain floats, log by log: the watch runs every control period on a handful of
+        # logs, where a dozen small numpy calls cost more than the arithmetic. The same
+        # IEEE operations in the same order as the arrays they replaced (`log_speeds`).
+        self._prev_pos: list[list[float]] = first_pos.tolist()
+        self._rest = [0.0] * len(self._prev_pos)  # seconds each log has rested placed
+        self._delivered = [False] * len(self._prev_pos)
 
     @property
     def count(self) -> int:
-        return int(self._delivered.sum())
+        return sum(self._delivered)
 
     def picked_up(self, log: int) -> None:
         self._delivered[log] = False
@@ -85,12 +101,19 @@ class DeliveryWatch:
         """The logs delivered by this observation (ascending)."""
         if log_pos.shape[0] == 0:
             return []
-        speed = np.linalg.norm(log_pos - self._prev_pos, axis=1) / self.period
-        self._prev_pos = log_pos.copy()
-        inside = np.zeros(log_pos.shape[0], dtype=bool)
-        inside[placed(log_pos, held, self.target)] = True
-        resting = inside & (speed <= self.rest_speed)
-        self._rest = np.where(resting, self._rest + self.period, 0.0)
-        newly = resting & ~self._delivered & (self._rest >= self.settle_time - 1e-9)
-        self._delivered |= newly
-        return [int(i) for i in np.flatnonzero(newly)]
+        pos = log_pos.tolist()
+        inside = set(placed(log_pos, held, self.target))
+        speeds = log_speeds(pos, self._prev_pos, self.period)
+        period, rest_speed, due = self.period, self.rest_speed, self.settle_time - 1e-9
+        rest, delivered = self._rest, self._delivered
+        newly = []
+        for i, speed in enumerate(speeds):
+            if i in inside and speed <= rest_speed:
+                rest[i] += period
+                if not delivered[i] and rest[i] >= due:
+                    delivered[i] = True
+                    newly.append(i)
+            else:
+                rest[i] = 0.0
+        self._prev_pos = pos
+        return newly

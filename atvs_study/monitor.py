@@ -80,11 +80,17 @@ class TrialMonitor:
         lower = np.array([j.lower for j in spec.joints])
         upper = np.array([j.upper for j in spec.joints])
         span = np.where(np.isfinite(upper - lower), upper - lower, 0.0)
-        self._tol = np.maximum(1e-4, 0.002 * span)
-        self._lower, self._upper = lower, upper
+        tol = np.maximum(1e-4, 0.002 * span)
+        # Each joint's four thresholds as plain floats (`_limits` runs every period on a
+        # few joints): enter at the limit, leave only 2 tolerances inside it.
+        self._enter = list(zip((lower + tol).tolist(), (upper - tol).tolist(), strict=True))
+        self._leave = list(zip((lower + 2 * tol).tolist(), (upper - 2 * tol).tolist(), strict=True))
         self._names = spec.joint_names
         # A joint resting at a limit when the trial starts has not "hit" it.
-        self._at_limit = (first.q <= lower + self._tol) | (first.q >= upper - self._tol)
+        self._at_limit = [
+            q <= low or q >= high
+            for q, (low, high) in zip(first.q.tolist(), self._enter, strict=True)
+        ]
         self._path: np.ndarray | None = None
         self.t0 = first.t
         self.success_time: float | None = None
@@ -163,16 +169,18 @@ class TrialMonitor:
         self._bursts.clear()
 
     def _limits(self, obs: Observation, t: float) -> None:
-        q = obs.q
         # Enter at the limit, leave only 2 tolerances inside it: no chatter at the stop.
-        at = (q <= self._lower + self._tol) | (q >= self._upper - self._tol)
-        clear = (q > self._lower + 2 * self._tol) & (q < self._upper - 2 * self._tol)
-        new = at & ~self._at_limit
-        if new.any():
-            for k in np.flatnonzero(new):
-                self.events.write(t, "limit_hit", self._names[k], float(q[k]))
-                self.limit_hits += 1
-        self._at_limit = (self._at_limit | at) & ~clear
+        at_limit = self._at_limit
+        for k, (q, (low, high), (clear_low, clear_high)) in enumerate(
+            zip(obs.q.tolist(), self._enter, self._leave, strict=True)
+        ):
+            if q <= low or q >= high:
+                if not at_limit[k]:
+                    self.events.write(t, "limit_hit", self._names[k], q)
+                    self.limit_hits += 1
+                    at_limit[k] = True
+            elif clear_low < q < clear_high:
+                at_limit[k] = False
 
     def counts(self) -> Counts:
         return Counts(

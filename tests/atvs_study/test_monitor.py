@@ -144,3 +144,76 @@ def test_the_lower_bound_is_the_sum_of_the_cycles_lower_bound_events():
         monitor.update(StepRecord(k, t, obs(t), OperatorInput.neutral(), cmd, np.zeros(1)))
     assert monitor.counts().lower_bound == pytest.approx(4.75)
     assert [r[3] for r in events.rows if r[1] == "lower_bound"] == [3.25, 1.5]  # written too
+
+
+def numpy_limit_hits(lower, upper, qs):
+    """The monitor's limit rule as it was on arrays (stop 34): the reference of the
+    float one. Returns (step, joint, q) of every hit."""
+    span = np.where(np.isfinite(upper - lower), upper - lower, 0.0)
+    tol = np.maximum(1e-4, 0.002 * span)
+    at_limit = (qs[0] <= lower + tol) | (qs[0] >= upper - tol)
+    hits = []
+    for k, q in enumerate(qs):
+        at = (q <= lower + tol) | (q >= upper - tol)
+        clear = (q > lower + 2 * tol) & (q < upper - 2 * tol)
+        hits += [(k, int(j), float(q[j])) for j in np.flatnonzero(at & ~at_limit)]
+        at_limit = (at_limit | at) & ~clear
+    return hits
+
+
+def test_limit_hits_are_those_of_the_array_rule_on_random_walks_about_the_limits():
+    """Joints wandering about their limits (finite, infinite, a span narrower than the
+    hysteresis), with NaN readings now and then: the same hits at the same steps."""
+    from dataclasses import replace
+
+    # spans where lower + 2 tol and lower + tol + tol round apart, and infinite ones
+    limits = [(-1.57, 1.57), (0.0, 0.04), (-np.inf, 2.9), (-2.5, np.inf), (-np.inf, np.inf)]
+    joints = tuple(
+        replace(SPEC.joints[0], name=f"j{i}", lower=lo, upper=hi)
+        for i, (lo, hi) in enumerate(limits)
+    )
+    spec = replace(SPEC, joints=joints)
+    lower, upper = np.array(limits).T
+    rng = np.random.default_rng(8)
+    span = np.where(np.isfinite(upper - lower), upper - lower, 0.0)
+    tol = np.maximum(1e-4, 0.002 * span)
+    # At each limit: enter exactly at its threshold (a hit), step back to one ulp short
+    # of the clearing threshold, exactly onto it (neither clears) and one ulp past it
+    # (clears), entering again in between (a second hit only after the clear).
+    middle = np.array([0.0, 0.02, 0.0, 0.0, 0.0])
+    edges = []
+    for enter, leave in ((lower + tol, lower + 2 * tol), (upper - tol, upper - 2 * tol)):
+        toward = np.where(leave > enter, np.inf, -np.inf)
+        ok = np.isfinite(enter)
+        for v in (enter, np.nextafter(leave, -toward), enter, leave, enter):
+            edges.append(np.where(ok, v, middle))
+        edges += [np.where(ok, np.nextafter(leave, toward), middle), np.where(ok, enter, middle)]
+        edges.append(middle)
+    total = 0
+    for trial in range(20):
+        start = np.clip(rng.uniform(-3.5, 3.5, len(limits)), lower - 0.01, upper + 0.01)
+        qs = start + np.cumsum(rng.normal(0.0, 0.004, (600, len(limits))), axis=0)
+        qs[rng.random(qs.shape) < 0.01] = np.nan
+        if trial == 0:
+            qs = np.vstack([np.array(edges), qs])
+        events = Events()
+
+        def at(k: int, qs: np.ndarray = qs) -> Observation:
+            return replace(obs(k * 0.01), q=qs[k], qd=np.zeros(len(limits)))
+
+        monitor = TrialMonitor(
+            spec=spec, scene=SCENE, task=TASK, period=0.01, events=events, first=at(0)
+        )
+        cmd = Command.direct(np.zeros(len(limits)))
+        for k in range(len(qs)):
+            o = at(k)
+            monitor.update(
+                StepRecord(k, o.t, o, OperatorInput.neutral(), cmd, np.zeros(len(limits)))
+            )
+        got = [
+            (round(t / 0.01), int(d[1:]), v) for t, kind, d, v in events.rows if kind == "limit_hit"
+        ]
+        assert got == numpy_limit_hits(lower, upper, qs)
+        assert monitor.limit_hits == len(got)
+        total += len(got)
+    assert total > 20
