@@ -42,6 +42,7 @@ from atvs_study.screens import Screens
 from atvs_study.session import SessionStore, session_system_options
 from atvs_study.session_plan import PlannedTrial, group_protocol, plan_session
 from atvs_study.trial_runner import SessionRun, TrialResult, loop_config, run_trial
+from sims import jit
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -115,6 +116,9 @@ def run_session(
     scenarios = check_against_system(protocol, system)
     check_placement(protocol, system, scenarios, ((t.scenario, t.seed) for t in plan.trials))
     config = loop_config(protocol, system)
+    # The kernels (the loop's PID bank, the modes') compile or load before anything is
+    # recorded: a Ctrl-C that came while numba compiles would be lost in its C callbacks.
+    jit.load()
     # The live outlets ([streams]) open before anything is recorded: a liblsl that
     # cannot load stops the session here, in one line.
     request = StreamsRequest(protocol=protocol, plan=plan, system=system, resume=resume)

@@ -7,6 +7,7 @@ import glob
 import os
 
 import numpy as np
+import pytest
 import numpy._core._multiarray_umath as umath
 
 from tests.conftest import ABOVE_AVX2, NUMPY_IMPORTED_FIRST
@@ -14,7 +15,9 @@ from tests.conftest import ABOVE_AVX2, NUMPY_IMPORTED_FIRST
 
 def _openblas_core() -> str | None:
     """OpenBLAS's kernel type as the library numpy loaded reports it (None: not found)."""
-    libs = glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*"))
+    libs = glob.glob(
+        os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "*openblas*")
+    )
     for path in libs:
         lib = ctypes.CDLL(path)
         for name in ("scipy_openblas_get_corename64_", "openblas_get_corename"):
@@ -32,6 +35,6 @@ def test_numpy_dispatches_no_higher_than_avx2_in_the_suite() -> None:
 
 def test_openblas_runs_its_haswell_kernels_where_numpy_was_pinned() -> None:
     if not os.environ.get("NPY_DISABLE_CPU_FEATURES"):
-        return  # an AVX2 host: OpenBLAS's own choice is the reference's
+        pytest.skip("numpy was not pinned: no dispatch above AVX2 on this host")
     core = _openblas_core()
     assert core is not None and core.lower() == "haswell", core
