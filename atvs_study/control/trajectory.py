@@ -26,7 +26,7 @@ Algorithm 3 of the thesis, as implemented by :func:`follow_the_carrot`:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -189,6 +189,25 @@ class Segments:
     total: float  # cum[−1]
     table: np.ndarray  # (k − 1, 13) the columns `_closest` reads: a, d, dd_safe, c0, c1,
     # seg, seg_safe, pos, good (one array: a kernel's arguments each cost a type check)
+    # the last point `feet` was asked for and its answer, as one tuple (replaced whole, so
+    # a reader never pairs one point with another's answer)
+    _last: list[tuple[bytes, np.ndarray] | None] = field(
+        default_factory=lambda: [None], compare=False, repr=False
+    )
+
+    def feet(self, p: np.ndarray) -> np.ndarray:
+        """Each segment's foot numerator (p − a)·d for the float64 point ``p`` (3,),
+        numpy's einsum (whose order of summation a kernel could not promise to repeat).
+        The task's progress and the tracker search the same path from the same tip every
+        control period, so the last point's answer is kept and given again for a point
+        with the same bytes; it is shared, not to be written."""
+        key = p.tobytes()
+        last = self._last[0]
+        if last is not None and last[0] == key:
+            return last[1]
+        along = np.einsum("ij,ij->i", p - self.a, self.d)
+        self._last[0] = (key, along)
+        return along
 
 
 def segments(path: np.ndarray, cum: np.ndarray | None = None) -> Segments:
@@ -236,9 +255,8 @@ def closest_point(
     p = np.asarray(p, dtype=float)
     if segs is None:
         segs = segments(path, cum)
-    # f: each segment's parameter of the foot of ``p`` (the dot products stay numpy's
-    # einsum, whose order of summation a kernel could not promise to repeat)
-    along = np.einsum("ij,ij->i", p - segs.a, segs.d)
+    # f: each segment's parameter of the foot of ``p`` (`Segments.feet`)
+    along = segs.feet(p)
     return _closest(path, along, p, segs.table, float(s_min), float(s_max))
 
 
@@ -381,8 +399,9 @@ def follow_the_carrot(
         cum = arc_lengths(path)
     if segs is None:
         segs = segments(path, cum)
-    # the one numpy step (`closest_point`): the foot parameters do not depend on the window
-    along = np.einsum("ij,ij->i", p - segs.a, segs.d)
+    # the one numpy step (`Segments.feet`): the foot parameters do not depend on the
+    # window, and the task's progress has asked for this tip's already
+    along = segs.feet(p)
     v, c, target, s, e, lookahead = _carrot(
         path, cum, segs.table, along, p,
         s_hint is not None, 0.0 if s_hint is None else float(s_hint), float(window),

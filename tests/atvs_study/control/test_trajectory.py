@@ -60,6 +60,34 @@ def test_closest_point_with_kept_segments_is_bit_identical():
         assert c0.tobytes() == c1.tobytes() and repr(s0) == repr(s1)
 
 
+def test_kept_feet_are_the_einsum_of_the_point_asked_for():
+    # `Segments.feet` keeps the last point's answer: the progress and the tracker share it,
+    # so it must be the einsum of exactly that point (±0 and NaN are other bytes, another
+    # point), and a tracker step after a progress step gives the bits of a fresh path
+    rng = np.random.default_rng(35)
+    path = np.round(rng.normal(size=(9, 3)), 2)
+    segs = segments(path)
+    for p in (
+        rng.normal(size=3),
+        np.array([0.0, 0.0, 0.0]),
+        np.array([-0.0, 0.0, 0.0]),
+        np.array([np.nan, 1.0, 2.0]),
+        np.array([np.inf, -np.inf, 0.0]),
+        path[3].copy(),
+    ):
+        for q in (p, p.copy(), rng.normal(size=3), p):
+            want = np.einsum("ij,ij->i", q - segs.a, segs.d)
+            assert segs.feet(q).tobytes() == want.tobytes()
+    prof = SpeedProfile(cruise=0.5)
+    for _ in range(200):
+        p = rng.normal(size=3)
+        kept = segments(path)
+        closest_point(path, p, s_min=-1.0, s_max=3.0, segs=kept)
+        a = follow_the_carrot(path, p, profile=prof, s_hint=1.0, segs=kept)
+        b = follow_the_carrot(path, p, profile=prof, s_hint=1.0, segs=segments(path))
+        assert a.velocity.tobytes() == b.velocity.tobytes() and a.s == b.s
+
+
 def _numpy_closest_point(path, p, s_min, s_max):
     """`closest_point` as numpy computed it before the compiled `_closest` (issue 21)."""
     if len(path) == 1:
