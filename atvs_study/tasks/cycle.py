@@ -182,6 +182,13 @@ class WorkCycle:
         # state is the time-optimal move of these joints from where it began to where it
         # ended (`lower_bound` events)
         self.limits = motion_limits(spec.joints)
+        # … and the TIP joints' alone, which every re-plan times its path under: made once
+        # (a `MotionLimits` checks its arrays as it is made, ≈ 10 µs a re-plan)
+        self._tip_only = MotionLimits(
+            velocity=self.limits.velocity[self._tip],
+            acceleration=self.limits.acceleration[self._tip],
+            jerk=self.limits.jerk[self._tip],
+        )
         self._bound_joints = np.concatenate(
             [self._tip, spec.indices(JointRole.ROTATOR), spec.indices(JointRole.CLAW)]
         )
@@ -698,7 +705,7 @@ class WorkCycle:
         return time_path(
             s,
             q,
-            self._tip_limits(),
+            self._tip_only,
             tip_speed=cfg.tip_speed,
             tip_accel=cfg.tip_accel,
             swing=swing_period(hang) if swings else 0.0,
@@ -715,14 +722,6 @@ class WorkCycle:
         if not self._tip.size:
             return 0.0
         return float(np.mean([actuator_lag(self.spec.joints[i]) for i in self._tip]))
-
-    def _tip_limits(self) -> MotionLimits:
-        lim = self.limits
-        return MotionLimits(
-            velocity=lim.velocity[self._tip],
-            acceleration=lim.acceleration[self._tip],
-            jerk=lim.jerk[self._tip],
-        )
 
     def bound(self, q0: np.ndarray, q1: np.ndarray, obs: Observation) -> float:
         """Seconds of the time-optimal move from joint positions ``q0`` (the bound joints:
@@ -754,7 +753,7 @@ class WorkCycle:
         timing = time_path(
             s,
             q,
-            self._tip_limits(),
+            self._tip_only,
             tip_speed=cfg.tip_speed,
             tip_accel=cfg.tip_accel,
             swing=swing_period(hang),
