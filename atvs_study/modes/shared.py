@@ -77,7 +77,8 @@ class SharedControl:
         self.drives = drives
         self.auto_start = auto_start
         self.seed = seed
-        self._buttons = np.zeros(len(BUTTONS), dtype=bool)
+        # the two buttons the task manager acts on, held last period (their rising edges)
+        self._held = (False, False)  # interrupt, start
         self._t_prev: float | None = None
         self._operator_has = True
         self._was_running = False
@@ -97,15 +98,18 @@ class SharedControl:
         first = self._t_prev is None
         self._t_prev = t
         events: list[Event] = []
-        buttons = np.asarray(inp.buttons, dtype=bool)
-        pressed = buttons & ~self._buttons
-        self._buttons = buttons.copy()
+        # rising edges of the two buttons read here, in plain bools (a boolean array's
+        # edge took three numpy calls a period)
+        held = (bool(inp.buttons[_INTERRUPT]), bool(inp.buttons[_START]))
+        interrupt = held[0] and not self._held[0]
+        start = held[1] and not self._held[1]
+        self._held = held
         if self.drives:
             if first and self.auto_start:
                 events += self.task.start(obs, t)
-            if pressed[_INTERRUPT]:
+            if interrupt:
                 events += self.task.stop(obs, t)
-            elif pressed[_START]:
+            elif start:
                 events += self.task.start(obs, t)
         events += self.task.update(obs, t)
         op = self.layout.refs(inp, obs)
