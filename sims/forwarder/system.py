@@ -323,6 +323,7 @@ class Forwarder830:
             d.qpos[adr : adr + 3] = pos[k]
             d.qpos[adr + 3 : adr + 7] = quat[k]
         mujoco.mj_forward(m, d)
+        self._pose_now: tuple[np.ndarray, np.ndarray] | None = None  # `base_pose`'s
         self.drive.reset()
         self._u = np.zeros(len(self.spec.joints))
         self._gain[:] = 0.0
@@ -357,6 +358,7 @@ class Forwarder830:
 
     def step(self, period: float, substeps: int) -> None:
         m, d = self.model, self.data
+        self._pose_now = None  # the crane base moves with the machine
         dt = period / substeps
         if abs(dt - m.opt.timestep) > 1e-12:
             # A protocol chose another physics rate: follow it (the dead-time line is
@@ -483,9 +485,16 @@ class Forwarder830:
         )
 
     def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """World position and rotation matrix of the fig. 4.4 frame (``crane_base``)."""
-        d = self.data
-        return d.xpos[self._crane_base].copy(), d.xmat[self._crane_base].reshape(3, 3).copy()
+        """World position and rotation matrix of the fig. 4.4 frame (``crane_base``):
+        copies of MuJoCo's, made once between two steps and shared by every call until
+        the next (the crane's IK asks two or three times a control period), so not to
+        be written."""
+        pose = self._pose_now
+        if pose is None:
+            d = self.data
+            i = self._crane_base
+            pose = self._pose_now = (d.xpos[i].copy(), d.xmat[i].reshape(3, 3).copy())
+        return pose
 
     def engine(self) -> MujocoEngine:
         return MujocoEngine(model=self.model, data=self.data)
