@@ -395,7 +395,7 @@ class WorkCycle:
         offset is counted from the rest `_track_grapple` estimates; no mass or grip
         needs to be known."""
         g = obs.grapple_pos - obs.tip
-        k = 2.0 * np.pi / swing_period(float(np.linalg.norm(g)))
+        k = 2.0 * np.pi / swing_period(vnorm(g))
         rest = self._rest_offset(obs)
         if rest is not None:
             g = g - rest
@@ -420,7 +420,7 @@ class WorkCycle:
             self._rest = None
             return
         g = obs.grapple_pos - obs.tip
-        period = swing_period(float(np.linalg.norm(g)))
+        period = swing_period(vnorm(g))
         w2 = (2.0 * np.pi / period) ** 2
         r = g[:2] + self._grapple_acc[:2] / w2
         u, n = self._heading(obs)
@@ -434,7 +434,7 @@ class WorkCycle:
     def _heading(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """The grapple's grip axis, level, and the level axis across it."""
         a = rotate(obs.grapple_quat, self.frame.grip_axis)[:2]
-        u = a / max(float(np.linalg.norm(a)), 1e-9)
+        u = a / max(vnorm(a), 1e-9)
         return u, np.array([-u[1], u[0]])
 
     def _rest_offset(self, obs: Observation) -> np.ndarray | None:
@@ -697,7 +697,7 @@ class WorkCycle:
             return None
         s, q, p = joint_path(self.kin, obs.q[self._tip], points, cum=plan.cum)
         cfg = self.config
-        hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
+        hang = vnorm(obs.tip - obs.grapple_pos)
         # where nothing swings (the loader) there is no period to shape the speed changes
         # over: the jerk is the joints' own (`time_path`'s ``j_path``), and one_period's
         # pulses, a period long, would only stretch the corners
