@@ -508,3 +508,25 @@ def test_the_claw_sweep_is_the_lowest_reach_of_the_closing_claws():
     # the declared sweep is the claw's arc swung straight down: within the boxes' corners
     assert system.spec.grapple.claw_sweep == pytest.approx(lowest, abs=0.01)
     assert lowest > 0.3  # well below the 0.13–0.16 m radius of a log's axis
+
+
+def test_the_base_pose_is_mujocos_after_every_step_and_reset() -> None:
+    # `base_pose` is made once between two steps and shared: it must be MuJoCo's pose of
+    # crane_base now, after each step and each reset, never one from before
+    fw = Forwarder830()
+    body = fw.model.body("crane_base").id
+    rng = np.random.default_rng(35)
+
+    def mujocos() -> tuple[bytes, bytes]:
+        return fw.data.xpos[body].tobytes(), fw.data.xmat[body].reshape(3, 3).tobytes()
+
+    for k in range(40):
+        if k % 13 == 0:
+            fw.reset(seed=k)
+        pos, rot = fw.base_pose()
+        assert (pos.tobytes(), rot.tobytes()) == mujocos()
+        assert fw.base_pose()[0] is pos  # shared until the next step
+        fw.actuate(rng.uniform(-1.0, 1.0, len(fw.spec.joints)))
+        fw.step(0.01, 5)
+    moved = fw.base_pose()
+    assert (moved[0].tobytes(), moved[1].tobytes()) == mujocos()

@@ -747,6 +747,28 @@ def test_the_generator_step_is_bit_identical_to_the_one_before_it_was_compiled()
     assert min(kinds.values()) > 10, kinds
 
 
+def test_timings_stepped_by_turns_each_keep_their_own_limits() -> None:
+    """One ruckig input is kept per thread and filled again by every call (`_Generator`):
+    timings with other limits stepped by turns, as two trials in one thread would, must
+    each step as the step did with a fresh input every call (a field left out of the
+    filling would carry one timing's limits into another's step)."""
+    rng = np.random.default_rng(38)
+    timings = list(_timings_both_ways())
+    assert len({(t.accel, t.jerk) for t in timings}) > 2
+    states = [(0.0, 0.0, 0.0)] * len(timings)
+    for n in range(400):
+        for i in rng.permutation(len(timings)):
+            timing = timings[i]
+            s, v, a = states[i]
+            if s >= timing.total - 1e-6 and abs(v) < 1e-6:
+                continue
+            lead = float(rng.choice([0.0, 0.14]))
+            want = _reference_step_lead(timing, s, v, a, DT, lead, 1.0)
+            got = timing.step_lead(s, v, a, DT, lead)
+            assert np.array(got).tobytes() == np.array(want).tobytes(), (n, i)
+            states[i] = got[:3]
+
+
 def test_the_compiled_interpolation_is_numpys() -> None:
     rng = np.random.default_rng(37)
     for _ in range(300):
