@@ -182,6 +182,13 @@ class WorkCycle:
         # state is the time-optimal move of these joints from where it began to where it
         # ended (`lower_bound` events)
         self.limits = motion_limits(spec.joints)
+        # … and the TIP joints' alone, which every re-plan times its path under: made once
+        # (a `MotionLimits` checks its arrays as it is made, ≈ 10 µs a re-plan)
+        self._tip_only = MotionLimits(
+            velocity=self.limits.velocity[self._tip],
+            acceleration=self.limits.acceleration[self._tip],
+            jerk=self.limits.jerk[self._tip],
+        )
         self._bound_joints = np.concatenate(
             [self._tip, spec.indices(JointRole.ROTATOR), spec.indices(JointRole.CLAW)]
         )
@@ -388,7 +395,7 @@ class WorkCycle:
         offset is counted from the rest `_track_grapple` estimates; no mass or grip
         needs to be known."""
         g = obs.grapple_pos - obs.tip
-        k = 2.0 * np.pi / swing_period(float(np.linalg.norm(g)))
+        k = 2.0 * np.pi / swing_period(vnorm(g))
         rest = self._rest_offset(obs)
         if rest is not None:
             g = g - rest
@@ -413,7 +420,7 @@ class WorkCycle:
             self._rest = None
             return
         g = obs.grapple_pos - obs.tip
-        period = swing_period(float(np.linalg.norm(g)))
+        period = swing_period(vnorm(g))
         w2 = (2.0 * np.pi / period) ** 2
         r = g[:2] + self._grapple_acc[:2] / w2
         u, n = self._heading(obs)
@@ -427,7 +434,7 @@ class WorkCycle:
     def _heading(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """The grapple's grip axis, level, and the level axis across it."""
         a = rotate(obs.grapple_quat, self.frame.grip_axis)[:2]
-        u = a / max(float(np.linalg.norm(a)), 1e-9)
+        u = a / max(vnorm(a), 1e-9)
         return u, np.array([-u[1], u[0]])
 
     def _rest_offset(self, obs: Observation) -> np.ndarray | None:
@@ -690,7 +697,7 @@ class WorkCycle:
             return None
         s, q, p = joint_path(self.kin, obs.q[self._tip], points, cum=plan.cum)
         cfg = self.config
-        hang = float(np.linalg.norm(obs.tip - obs.grapple_pos))
+        hang = vnorm(obs.tip - obs.grapple_pos)
         # where nothing swings (the loader) there is no period to shape the speed changes
         # over: the jerk is the joints' own (`time_path`'s ``j_path``), and one_period's
         # pulses, a period long, would only stretch the corners
@@ -698,7 +705,7 @@ class WorkCycle:
         return time_path(
             s,
             q,
-            self._tip_limits(),
+            self._tip_only,
             tip_speed=cfg.tip_speed,
             tip_accel=cfg.tip_accel,
             swing=swing_period(hang) if swings else 0.0,
@@ -715,14 +722,6 @@ class WorkCycle:
         if not self._tip.size:
             return 0.0
         return float(np.mean([actuator_lag(self.spec.joints[i]) for i in self._tip]))
-
-    def _tip_limits(self) -> MotionLimits:
-        lim = self.limits
-        return MotionLimits(
-            velocity=lim.velocity[self._tip],
-            acceleration=lim.acceleration[self._tip],
-            jerk=lim.jerk[self._tip],
-        )
 
     def bound(self, q0: np.ndarray, q1: np.ndarray, obs: Observation) -> float:
         """Seconds of the time-optimal move from joint positions ``q0`` (the bound joints:
@@ -754,7 +753,7 @@ class WorkCycle:
         timing = time_path(
             s,
             q,
-            self._tip_limits(),
+            self._tip_only,
             tip_speed=cfg.tip_speed,
             tip_accel=cfg.tip_accel,
             swing=swing_period(hang),
