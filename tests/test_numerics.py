@@ -7,8 +7,8 @@ import glob
 import os
 
 import numpy as np
-import pytest
 import numpy._core._multiarray_umath as umath
+import pytest
 
 from tests.conftest import ABOVE_AVX2, NUMPY_IMPORTED_FIRST
 
