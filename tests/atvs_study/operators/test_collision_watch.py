@@ -5,7 +5,6 @@ and edge inputs (no points, no boxes, NaN, ±inf, ±0)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from atvs_study.operators.simulated import _first_entered
 
@@ -76,9 +75,9 @@ def _edge_cases():
 CASES = [*_random_cases(), *_margin_cases(), *_edge_cases()]
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_first_entered_as_numpy(case) -> None:
-    assert _first_entered(*case) == _numpy_first(*case)
+def test_first_entered_as_numpy() -> None:
+    differ = [i for i, c in enumerate(CASES) if _first_entered(*c) != _numpy_first(*c)]
+    assert not differ, f"cases {differ[:10]} of {len(CASES)} differ"
 
 
 def test_random_cases_enter_and_do_not() -> None:

@@ -4,7 +4,6 @@ it replaced in `SimulatedOperator.act`, bit for bit, on random and edge inputs."
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from atvs_study.operators.base import axis_reading
 from atvs_study.operators.hand import hand_step
@@ -68,14 +67,16 @@ def _cases():
     yield np.ones(6), 0.02, np.ones(6), np.zeros(6), 0.1, np.array([[np.nan, -np.inf], [0, 1]]), 2.0
 
 
-@pytest.mark.parametrize("case", list(_cases()))
-def test_hand_step_gives_the_numpy_floats(case) -> None:
-    z, tremor, plan, hand, alpha, guidance, stiffness = case
-    want_hand, want_reading = _numpy_hand(*case)
-    got_hand, got_reading = np.full(6, 7.0), np.full(6, 7.0)
-    hand_step(z, tremor, plan, hand, alpha, guidance, stiffness, _AXES, got_hand, got_reading)
-    assert _same(got_hand, want_hand)
-    assert _same(got_reading, want_reading)
+def test_hand_step_gives_the_numpy_floats() -> None:
+    differ = []
+    for i, case in enumerate(_cases()):
+        z, tremor, plan, hand, alpha, guidance, stiffness = case
+        want_hand, want_reading = _numpy_hand(*case)
+        got_hand, got_reading = np.full(6, 7.0), np.full(6, 7.0)
+        hand_step(z, tremor, plan, hand, alpha, guidance, stiffness, _AXES, got_hand, got_reading)
+        if not (_same(got_hand, want_hand) and _same(got_reading, want_reading)):
+            differ.append(i)
+    assert not differ, f"cases {differ[:10]} differ"
 
 
 def test_the_cases_tell_a_rounding_variant_apart() -> None:

@@ -5,7 +5,6 @@ sample, and edge inputs (no boxes, NaN, ±inf, ±0)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from atvs_study.operators.pick_and_place import _SEGMENT_SAMPLES, _segment_blocked
 
@@ -79,9 +78,9 @@ def _edge_cases():
 CASES = [*_random_cases(), *_grazing_cases(), *_edge_cases()]
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_way_blocked_as_numpy(case) -> None:
-    assert _segment_blocked(*case) is _numpy_blocked(*case)
+def test_way_blocked_as_numpy() -> None:
+    differ = [i for i, c in enumerate(CASES) if _segment_blocked(*c) is not _numpy_blocked(*c)]
+    assert not differ, f"cases {differ[:10]} of {len(CASES)} differ"
 
 
 def test_random_ways_are_both_blocked_and_free() -> None:
