@@ -69,6 +69,16 @@ def _empty(columns: tuple[str, ...]) -> pd.DataFrame:
     return pd.DataFrame(columns=list(columns))
 
 
+def trial_samples(trial_dir: str | Path, samples_recorded: float | None) -> pd.DataFrame | None:
+    """The samples in ``trial_dir`` checked against the row count its trial record states
+    (``samples_recorded``; None or NaN: not stated), as a row of `StudyData.trials` gives
+    them. Raises `DamagedData` as `read_samples` does."""
+    stated = samples_recorded is not None and not pd.isna(samples_recorded)
+    return read_samples(
+        Path(str(trial_dir)), expected_rows=int(samples_recorded) if stated else None
+    )
+
+
 @dataclass
 class StudyData:
     """Everything read from one data folder.
@@ -97,9 +107,7 @@ class StudyData:
         row = self.trials.loc[self.trials["trial_id"] == tid]
         if row.empty:
             raise KeyError(f"no trial {tid!r} in {self.root}")
-        expected = row["samples_recorded"].iloc[0]
-        count = None if expected is None or pd.isna(expected) else int(expected)
-        return read_samples(Path(str(row["dir"].iloc[0])), expected_rows=count)
+        return trial_samples(row["dir"].iloc[0], row["samples_recorded"].iloc[0])
 
     def events_of(self, tid: str) -> pd.DataFrame:
         """The events of trial ``tid`` in time order (may be empty)."""

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.catalogue import METRICS
-from analysis.load import DamagedData, Problem, StudyData, read_samples
+from analysis.load import DamagedData, Problem, StudyData, trial_samples
 from analysis.trial_metrics import trial_metrics
 from analysis.workers import SERIAL, Workers
 from analysis.xdf import SUMMARY_PREFIX as EXTERNAL_PREFIX
@@ -135,10 +135,8 @@ def _trial_row(
     samples = None
     problem = None
     if not row["damage"] and row["samples"] != "missing":
-        expected = row["samples_recorded"]
-        count = None if expected is None or pd.isna(expected) else int(expected)
         try:
-            samples = read_samples(Path(str(row["dir"])), expected_rows=count)
+            samples = trial_samples(row["dir"], row["samples_recorded"])
         except DamagedData as damage:  # found only when the data are read
             row["damage"] = damage.kind
             problem = Problem(row["dir"], damage.kind, f"trial {row['index']}: {damage}; left out")
