@@ -33,19 +33,41 @@ compiled with numba, under four rules:
 A kernel may also call an engine's C functions by their symbols (`c_function`): the
 loader's physics substeps call Chipmunk's as pymunk's cffi layer does, without a
 Python call per function and substep.
+
+On a fresh checkout the first load compiles every kernel (≈ 15 s of CPU). Processes that
+start together and load the same kernels (a dry run's pool workers) share that work with
+`load_shared`: each compiles the kernels it takes from a common `SharedCompile` into
+numba's on-disk cache and then loads the others from there. numba writes each cache file
+through a temporary file renamed into place, and a reader that finds an index entry
+whose file is not there yet compiles the kernel itself, so no order of two processes can
+load a half-written kernel; sharing only keeps them from compiling the same one twice.
 """
 
 from __future__ import annotations
 
 import sys
 import threading
+import time
 from collections.abc import Callable
 from functools import update_wrapper
-from typing import Any, TypeVar, cast
+from typing import TYPE_CHECKING, Any, TypeVar, cast
+
+if TYPE_CHECKING:
+    from multiprocessing.context import BaseContext
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["IN_1D", "IN_2D", "c_function", "jitable", "kernel", "load", "objmode"]
+__all__ = [
+    "IN_1D",
+    "IN_2D",
+    "SharedCompile",
+    "c_function",
+    "jitable",
+    "kernel",
+    "load",
+    "load_shared",
+    "objmode",
+]
 
 # A kernel's float array input in its signature: any layout, and read-only, which a
 # writable array matches as well (a `Plan` keeps its arc lengths read-only; a signature
@@ -57,6 +79,7 @@ _jitables: list[Callable[..., Any]] = []
 _kernels: list[_Kernel] = []
 _c_functions: list[_CFunction] = []
 _loaded = False
+_prepared = False  # numba imported, objmode typed, C functions bound, jitables registered
 _lock = threading.RLock()  # a live session may plan from more than one thread
 
 
@@ -142,7 +165,7 @@ def c_function(module: str, symbol: str, signature: str, library: str) -> Any:
     f = _CFunction(module, symbol, signature, library)
     with _lock:
         _c_functions.append(f)
-        if _loaded:  # a module imported after the load: bound now
+        if _prepared:  # a module imported after the load: bound now
             return f.bind()
     return f
 
@@ -151,7 +174,7 @@ def jitable(fn: F) -> F:
     """``fn`` as written when Python calls it, compiled into the kernels that call it."""
     with _lock:
         _jitables.append(fn)
-        if _loaded:
+        if _prepared:
             _register(fn)
     return fn
 
@@ -163,14 +186,98 @@ def load() -> None:
     with _lock:
         if _loaded:
             return
-        _type_objmode()
-        for f in _c_functions:  # before the kernels that call them
-            f.bind()
-        for fn in _jitables:  # before the kernels that compile them in
-            _register(fn)
+        _prepare()
         for k in _kernels:
-            k.compile()
+            if k.compiled is None:  # `load_shared` may have compiled some already
+                k.compile()
         _loaded = True
+
+
+def _prepare() -> None:
+    """What every kernel's compile needs first, once a process."""
+    global _prepared
+    if _prepared:
+        return
+    _type_objmode()
+    for f in _c_functions:  # before the kernels that call them
+        f.bind()
+    for fn in _jitables:  # before the kernels that compile them in
+        _register(fn)
+    _prepared = True
+
+
+class SharedCompile:
+    """The kernels' numbers handed out among processes that load the same kernels at the
+    same time, and a count of those compiled. The process that starts the others makes
+    it from their multiprocessing context and passes it to each as it starts (it is
+    shared memory, which travels only then); each then calls `load_shared`.
+
+    A kernel's number is its place among the kernels sorted by module and name, so
+    processes that imported the same modules in another order still agree on it."""
+
+    def __init__(self, context: BaseContext) -> None:
+        self._counts = context.Array("q", 2)  # [numbers handed out, kernels compiled]
+
+    def take(self) -> int:
+        """The next kernel number no process has taken (past the last: none left)."""
+        with self._counts.get_lock():
+            number = self._counts[0]
+            self._counts[0] = number + 1
+        return number
+
+    def compiled(self) -> None:
+        """One more kernel is in the cache (numba saves it before its compile returns)."""
+        with self._counts.get_lock():
+            self._counts[1] += 1
+
+    def done(self) -> int:
+        """How many kernels are in the cache so far, over all processes."""
+        with self._counts.get_lock():
+            return int(self._counts[1])
+
+
+# How long `load_shared` waits for another process's kernels without seeing one more
+# arrive: far above one kernel's compile (≤ 1.5 s of CPU, a few times that on a busy
+# host), so only a process that died or hangs is given up on; then this one compiles
+# whatever is still missing itself.
+STALL_SECONDS = 60.0
+
+
+def load_shared(share: SharedCompile, *, stall: float = STALL_SECONDS) -> None:
+    """`load`, with the compiling shared among the processes that hold ``share``: this
+    one compiles the kernels it takes into numba's cache until none is left, waits
+    until the others' are there too, then loads them from the cache. The kernels are
+    the very ones `load` would give (numba's cache holds compiled code, not a variant
+    of it); only who compiles which changes."""
+    with _lock:
+        if _loaded:
+            return
+        _prepare()
+        kernels = sorted(_kernels, key=_kernel_name)
+        while (number := share.take()) < len(kernels):
+            try:
+                if kernels[number].compiled is None:
+                    kernels[number].compile()  # saved to the cache as it compiles
+            finally:  # a kernel that fails is the others' to retry: none waits for it
+                share.compiled()
+        _wait_for(share, len(kernels), stall)
+    load()
+
+
+def _kernel_name(k: _Kernel) -> tuple[str, str]:
+    return k.py_func.__module__, k.py_func.__qualname__
+
+
+def _wait_for(share: SharedCompile, total: int, stall: float) -> None:
+    """Until ``total`` kernels are compiled, or none more came for ``stall`` seconds."""
+    seen, since = share.done(), time.monotonic()
+    while seen < total:
+        time.sleep(0.02)
+        now = share.done()
+        if now != seen:
+            seen, since = now, time.monotonic()
+        elif time.monotonic() - since > stall:
+            return
 
 
 def _register(fn: Callable[..., Any]) -> None:
