@@ -49,6 +49,7 @@ from atvs_study.protocol import Protocol, load_protocol, parse_protocol
 from atvs_study.questionnaire import TLX_SCALES
 from atvs_study.session import FINAL_OUTCOMES
 from atvs_study.session_plan import SessionPlan, plan_session
+from sims import jit
 from sims.base import Observation
 
 if TYPE_CHECKING:  # the runner imports the simulators; workers load it when they run
@@ -382,8 +383,8 @@ def _run_in_pool(batch: Batch, jobs: int, bar) -> None:
             with ProcessPoolExecutor(
                 max_workers=jobs,
                 mp_context=context,
-                initializer=_die_with_parent,
-                initargs=(os.getpid(),),
+                initializer=_start_worker,
+                initargs=(os.getpid(), jit.SharedCompile(context), _systems(batch)),
             ) as pool:
                 futures = [pool.submit(_run_participant, task) for task in batch.tasks]
                 for f in futures:
@@ -391,6 +392,43 @@ def _run_in_pool(batch: Batch, jobs: int, bar) -> None:
     finally:
         finished.set()
         watcher.join()
+
+
+def _systems(batch: Batch) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The system and its build options of each of the batch's protocols."""
+    protocols = {t.protocol.sha256: t.protocol for t in batch.tasks}.values()
+    built = [text.load() for text in protocols]
+    return tuple((p.system, p.system_options.make_kwargs()) for p in built)
+
+
+def _start_worker(
+    parent: int, share: jit.SharedCompile, systems: tuple[tuple[str, dict[str, Any]], ...]
+) -> None:
+    """A pool worker's start: it dies with its parent (`_die_with_parent`) and loads the
+    kernels its sessions call, sharing their compiling with the other workers when they
+    are not in numba's cache (a fresh checkout: ≈ 15 s of CPU for each worker alone,
+    about half that each when shared)."""
+    _die_with_parent(parent)
+    _load_kernels(share, systems)
+
+
+def _load_kernels(
+    share: jit.SharedCompile, systems: tuple[tuple[str, dict[str, Any]], ...]
+) -> None:
+    """Every kernel a session loads: the session runner's modules and each system's own
+    (noted as its module is imported, so each system is built once here)."""
+    import atvs_study.session_runner  # noqa: F401  (the modules `_run_participant` runs)
+    from atvs_study.run_context import make_system
+
+    try:
+        for name, options in systems:
+            make_system(name, **options)
+        jit.load_shared(share)
+    except Exception:
+        # nothing is lost: the session's own `jit.load` meets the same error and
+        # reports it, with its traceback, through its future (a failing initializer
+        # would only break the pool, with no word of why)
+        return
 
 
 def _die_with_parent(parent: int) -> None:
