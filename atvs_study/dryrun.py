@@ -522,5 +522,5 @@ def cli_dry_run(args: argparse.Namespace) -> int:
     )
     from atvs_study.dryrun_summary import print_summary
 
-    print_summary(summary.out)
+    print_summary(summary.out, jobs=args.jobs)  # checked by `dry_run`
     return 0 if summary.done == summary.trials else 1

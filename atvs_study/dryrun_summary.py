@@ -5,7 +5,10 @@ It reads the data through the analysis package (`analysis.load.load_study`,
 `analysis.table.build_trial_table`), so the numbers are the ones ``atvs analyze`` would
 compute, from what is on disk rather than from the run's memory. Practice and damaged
 trials are left out, as in the analysis. It describes the simulated sample; it is not a
-test of anything (that is ``atvs analyze``'s job).
+test of anything (that is ``atvs analyze``'s job). The trials' metrics are computed in
+the dry run's ``--jobs`` processes (`analysis.workers.Workers`), as ``atvs analyze``
+does: reading every trial back is seconds of CPU per pilot, which ran on one core while
+the other waited.
 """
 
 from __future__ import annotations
@@ -30,12 +33,16 @@ def skill_group(operator: object) -> str:
     return text.split(":", 1)[1] if text.startswith("simulated:") else text
 
 
-def summary_table(study_dir: Path) -> pd.DataFrame:
-    """Mean of each summary column per (mode, skill group), with the trial count ``n``."""
+def summary_table(study_dir: Path, *, jobs: int = 1) -> pd.DataFrame:
+    """Mean of each summary column per (mode, skill group), with the trial count ``n``;
+    the trials' metrics in ``jobs`` processes (the same table for any number)."""
     from analysis.load import load_study
     from analysis.table import build_trial_table
+    from analysis.workers import Workers
 
-    table = build_trial_table(load_study(study_dir)).table
+    study = load_study(study_dir)
+    with Workers(jobs) as workers:
+        table = build_trial_table(study, workers=workers).table
     table = table.loc[table["excluded"] == ""].copy()
     table["skill"] = table["operator"].map(skill_group)
     names = [c for c, _, _ in COLUMNS]
@@ -57,6 +64,7 @@ def format_summary(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def print_summary(study_dir: Path) -> None:
-    """Print the closing table of the dry run whose data are in ``study_dir``."""
-    print(format_summary(summary_table(Path(study_dir))))
+def print_summary(study_dir: Path, *, jobs: int = 1) -> None:
+    """Print the closing table of the dry run whose data are in ``study_dir``, its
+    trials read back in ``jobs`` processes."""
+    print(format_summary(summary_table(Path(study_dir), jobs=jobs)))

@@ -34,7 +34,7 @@ def test_summary_averages_per_mode_and_skill_and_leaves_practice_out(monkeypatch
     import analysis.table
 
     monkeypatch.setattr(analysis.load, "load_study", lambda root: root)
-    monkeypatch.setattr(analysis.table, "build_trial_table", lambda study: _Table())
+    monkeypatch.setattr(analysis.table, "build_trial_table", lambda study, **_: _Table())
     out = ds.summary_table(tmp_path)
     assert out.loc[("manual", "novice"), "completion_time"] == pytest.approx(40.0)
     assert out.loc[("manual", "novice"), "n"] == 1
