@@ -24,15 +24,16 @@ $(STAMP): pyproject.toml
 # The main job: a dry run of both pilot studies with simulated participants (one full
 # Williams square of the six modes each), then the analysis report with the primary
 # tests' error rates checked on 100 simulated studies of the design. Re-running it
-# continues unfinished sessions and never overwrites recorded ones.
+# continues unfinished sessions and never overwrites recorded ones. Both studies are one
+# batch in one pool, the forwarder's sessions (the long ones) first: the loader's short
+# sessions then fill the end of the run, where one core would wait for the other's last
+# forwarder session, and the workers start once.
 DEMO_OUT    := out/demo
 DEMO_REPORT := out/demo-report
 DEMO_N      ?= 6
 demo: $(STAMP)
-	$(BIN)/atvs dry-run protocols/pilot-loader.toml --participants $(DEMO_N) --jobs 2 \
-	  --seed 1 --out $(DEMO_OUT) --resume
-	$(BIN)/atvs dry-run protocols/pilot-forwarder.toml --participants $(DEMO_N) --jobs 2 \
-	  --seed 1 --out $(DEMO_OUT) --resume
+	$(BIN)/atvs dry-run protocols/pilot-forwarder.toml protocols/pilot-loader.toml \
+	  --participants $(DEMO_N) --jobs 2 --seed 1 --out $(DEMO_OUT) --resume
 	$(BIN)/atvs analyze $(DEMO_OUT) --report $(DEMO_REPORT) --check-error-rates 100 --jobs 2
 
 test: $(STAMP) sysdeps lint

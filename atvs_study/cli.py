@@ -63,7 +63,12 @@ def _add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("dry-run", help="run a whole study with simulated operators")
-    p.add_argument("protocol", help="the study's protocol file (.toml)")
+    p.add_argument(
+        "protocol",
+        nargs="+",
+        help="the study's protocol file (.toml); several studies run as one batch, their "
+        "sessions in the order given, so the workers go on with the next study's sessions",
+    )
     p.add_argument(
         "--participants", type=int, default=12, help="simulated participants (default 12)"
     )

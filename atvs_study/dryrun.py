@@ -29,7 +29,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -308,22 +308,81 @@ def dry_run(
     to every trial's cost and a dry run is about the numbers; ``atvs replay SESSION
     --save DIR`` builds recordings afterwards for the trials one wants to look at).
     """
+    (summary,) = dry_run_studies(
+        [protocol_path],
+        participants=participants,
+        jobs=jobs,
+        seed=seed,
+        out=out,
+        resume=resume,
+        progress=progress,
+        rerun=rerun,
+        cluster=cluster,
+    )
+    return summary
+
+
+def dry_run_studies(
+    protocol_paths: Sequence[str | Path],
+    *,
+    participants: int,
+    jobs: int = 1,
+    seed: int = 0,
+    out: str | Path = "participants",
+    resume: bool = False,
+    progress: bool = True,
+    rerun: bool = False,
+    cluster: ClusterSpec | None = None,
+) -> tuple[DryRunSummary, ...]:
+    """`dry_run` of several protocols as one batch: their sessions, in the order the
+    protocols are given, share one executor and one progress bar, so the workers that
+    finish one study's sessions go on with the next study's instead of waiting for the
+    last session of a study to end (and the pool starts once). Each study's data are
+    those its own dry run writes (sessions are independent); one summary per protocol,
+    whose ``seconds`` is the whole call's."""
     _check_counts(participants=participants, jobs=jobs, seed=seed)
-    protocol = load_protocol(protocol_path)
+    if not protocol_paths:
+        raise UserError("protocol", "none given", "pass a protocol file (.toml)")
+    protocols = [load_protocol(path) for path in protocol_paths]
+    _check_distinct_studies(protocols)
     out = writable_folder(out, where="--out")
     people = draw_population(participants, seed)
-    batch = plan_batch(protocol, people, out, resume=resume, rerun=rerun)
+    parts = [plan_batch(p, people, out, resume=resume, rerun=rerun) for p in protocols]
+    batch = parts[0]
+    for part in parts[1:]:
+        batch = batch + part
     started = time.perf_counter()
-    done_before = _count_done(list(batch.folders))
-    done = run_batch(batch, jobs=jobs, cluster=cluster, progress=progress)
-    return DryRunSummary(
-        out=out / protocol.study.id,
-        participants=tuple(p.id for p in people),
-        trials=batch.trials,
-        done=done,
-        ran=done - done_before,
-        seconds=time.perf_counter() - started,
-    )
+    before = [_count_done(list(part.folders)) for part in parts]
+    run_batch(batch, jobs=jobs, cluster=cluster, progress=progress)
+    seconds = time.perf_counter() - started
+    summaries = []
+    for protocol, part, done_before in zip(protocols, parts, before, strict=True):
+        done = _count_done(list(part.folders))
+        summaries.append(
+            DryRunSummary(
+                out=out / protocol.study.id,
+                participants=tuple(p.id for p in people),
+                trials=part.trials,
+                done=done,
+                ran=done - done_before,
+                seconds=seconds,
+            )
+        )
+    return tuple(summaries)
+
+
+def _check_distinct_studies(protocols: list[Protocol]) -> None:
+    """Two protocols of one study would write the same session folders: refused."""
+    seen: dict[str, Protocol] = {}
+    for protocol in protocols:
+        other = seen.setdefault(protocol.study.id, protocol)
+        if other is not protocol:
+            raise UserError(
+                str(protocol.source),
+                f"is study {protocol.study.id!r}, as {other.source} is; their sessions would "
+                "share folders",
+                "dry-run them one after the other into different --out folders",
+            )
 
 
 def run_batch(
@@ -503,8 +562,9 @@ def _progress(total: int, initial: int, *, enabled: bool):
 
 def cli_dry_run(args: argparse.Namespace) -> int:
     from atvs_study.cluster import cluster_from_args
+    from atvs_study.dryrun_summary import print_summary
 
-    summary = dry_run(
+    summaries = dry_run_studies(
         args.protocol,
         participants=args.participants,
         jobs=args.jobs,
@@ -514,13 +574,22 @@ def cli_dry_run(args: argparse.Namespace) -> int:
         rerun=getattr(args, "rerun", False),
         cluster=cluster_from_args(args),
     )
-    rate = summary.ran / summary.seconds * 60 if summary.seconds > 0 else float("nan")
-    print(
-        f"dry run: {len(summary.participants)} simulated participants, "
-        f"{summary.done}/{summary.trials} trials done; {summary.ran} run now in "
-        f"{summary.seconds:.1f} s ({rate:.0f} trials/min) → {summary.out}"
-    )
-    from atvs_study.dryrun_summary import print_summary
-
-    print_summary(summary.out, jobs=args.jobs)  # checked by `dry_run`
-    return 0 if summary.done == summary.trials else 1
+    seconds = summaries[0].seconds
+    ran = sum(s.ran for s in summaries)
+    rate = ran / seconds * 60 if seconds > 0 else float("nan")
+    for summary in summaries:
+        print(
+            f"dry run: {len(summary.participants)} simulated participants, "
+            f"{summary.done}/{summary.trials} trials done; {ran} run now in "
+            f"{seconds:.1f} s ({rate:.0f} trials/min) → {summary.out}"
+            if len(summaries) == 1
+            else f"dry run: {len(summary.participants)} simulated participants, "
+            f"{summary.done}/{summary.trials} trials done; {summary.ran} run now "
+            f"→ {summary.out}"
+        )
+        print_summary(summary.out, jobs=args.jobs)  # jobs checked by `dry_run_studies`
+    if len(summaries) > 1:
+        print(f"dry run: {ran} trials of {len(summaries)} studies run in {seconds:.1f} s "
+              f"({rate:.0f} trials/min)")  # fmt: skip
+    complete = all(s.done == s.trials for s in summaries)
+    return 0 if complete else 1

@@ -34,7 +34,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from atvs_study.dryrun import dry_run
+from atvs_study.dryrun import dry_run, dry_run_studies
+from atvs_study.errors import UserError
 
 REPO = Path(__file__).resolve().parents[2]
 STUDY = "dryrun-test"
@@ -252,6 +253,39 @@ def test_one_and_two_jobs_give_identical_data(reference, tmp_path):
     )
     assert summary.done == PARTICIPANTS * TRIALS
     assert_same_study(study, summary.out)
+
+
+def _second_study(folder: Path, protocol: Path, study: str = "dryrun-test-b") -> Path:
+    path = folder / f"{study}.toml"
+    path.write_text(protocol.read_text().replace(f'id = "{STUDY}"', f'id = "{study}"'))
+    return path
+
+
+def test_two_studies_in_one_pool_give_each_the_data_of_its_own_dry_run(reference, tmp_path, capsys):
+    # `atvs dry-run A B` (one batch, one pool, the studies' sessions in that order)
+    from atvs_study.cli import main
+
+    protocol, study = reference
+    other = _second_study(tmp_path, protocol)
+    alone = dry_run(
+        other, participants=PARTICIPANTS, jobs=1, seed=3, out=tmp_path / "a", progress=False
+    )
+    argv = ["dry-run", str(other), str(protocol), "--participants", str(PARTICIPANTS)]
+    assert main([*argv, "--jobs", "2", "--seed", "3", "--out", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert out.count(f"{PARTICIPANTS * TRIALS}/{PARTICIPANTS * TRIALS} trials done") == 2
+    assert out.count("dry-run results") == 2  # a summary table per study
+    assert f"{2 * PARTICIPANTS * TRIALS} trials of 2 studies run in" in out
+    assert_same_study(alone.out, tmp_path / "b" / "dryrun-test-b")
+    assert_same_study(study, tmp_path / "b" / STUDY)
+
+
+def test_two_protocols_of_one_study_are_refused_before_anything_runs(reference, tmp_path):
+    protocol, _ = reference
+    copy_ = _second_study(tmp_path, protocol, STUDY)  # another file, the same study id
+    with pytest.raises(UserError, match="share folders"):
+        dry_run_studies([protocol, copy_], participants=1, out=tmp_path / "o", progress=False)
+    assert not any((tmp_path / "o").rglob("session.json"))
 
 
 def test_another_seed_gives_other_data(reference, tmp_path):
