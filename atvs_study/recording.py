@@ -20,8 +20,8 @@ JSON files are replaced atomically (temporary file, fsync, ``os.replace``).
 `record` copies a step into one row of a float buffer (one concatenation of its arrays,
 then its scalars) and its buttons into a row of a boolean one; it keeps nothing else but
 the row's ``state`` string reference. The batch's Arrow columns are made once, each a
-slice of one block per type; a flush fills the blocks in place, those of each type in
-one pass, and writes the batch over them.
+slice of one block per type; a flush fills the blocks in place, all in one compiled
+pass (`_fill_blocks`), and writes the batch over them.
 """
 
 from __future__ import annotations
@@ -31,7 +31,9 @@ import math
 import os
 import re
 import time
+from array import array
 from collections.abc import Mapping, Sequence
+from itertools import accumulate
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +47,7 @@ from atvs_study.data_layout import LSL_TIME, SAMPLES_PARQUET, SAMPLES_STREAM, SC
 from atvs_study.loop import StepRecord
 from atvs_study.operators.base import AXES, BUTTONS
 from sims.base import JointKind, SystemSpec
+from sims.jit import kernel
 
 FLUSH_WALL_SECONDS = 1.0
 ZSTD_LEVEL = 3  # samples.parquet (`write_samples_parquet`)
@@ -340,13 +343,13 @@ class Recorder:
         # (`_batch_blocks`); the float32 columns are rounded to their quantum (0: kept as
         # they are).
         self._groups = {
-            kind: np.array([at[n] for n, t in columns if t == kind])
+            kind: np.array([at[n] for n, t in columns if t == kind], dtype=np.int64)
             for kind in (pa.float64(), pa.float32(), pa.int64(), pa.int32())
         }
         self._quanta = np.array([res.get(n, 0.0) for n in floats32])
         # ref_op and ref_auto, for the disagreement
         self._refs = tuple(at[f"{p}{joints[0]}"] for p in ("ref_op_", "ref_auto_", "ref_"))
-        self._gap_at = floats32.index("disagreement")
+        self._gap = at["disagreement"]
         self._copied = at["step"]  # the concatenation fills the row up to the scalars
         self.rows = 0  # rows written to the stream so far
         self.batches = 0
@@ -421,31 +424,31 @@ class Recorder:
         """Write the buffered rows as one record batch (nothing when there are none).
 
         The batch's Arrow columns are made once (`_batch_blocks`), over blocks this
-        fills in place: each flush only writes the rows' values into them (rounded and
-        cast as `_columns` did), slices the batch to the rows there are and sets the
-        ``state`` strings. Making ~150 Arrow arrays and a batch of them anew every flush
-        cost more than the rest of the flush together. The writer has copied the batch
-        into the stream when `_write` returns, so the blocks are free to be filled again.
+        fills in place: each flush only writes the rows' values into them (one kernel,
+        `_fill_blocks`, rounds and casts them), slices the batch to the rows there are
+        and sets the ``state`` strings. Making ~150 Arrow arrays and a batch of them anew
+        every flush cost more than the rest of the flush together. The writer has copied
+        the batch into the stream when `_write` returns, so the blocks are free to be
+        filled again. In the loop a flush runs cold (a hundred control periods ran since
+        the last), where each numpy or Arrow call costs several times its warm price:
+        hence few calls.
         """
         n = self._n
         self._last_flush = self._monotonic()
         if n == 0 or self.closed:
             return
-        rows = self._rows[:n]
-        f64, f32, i64, i32 = (rows.T[at] for at in self._groups.values())
-        # ‖ref_op − ref_auto‖ per row, vectorised here rather than per step.
+        rows = self._rows
+        # ‖ref_op − ref_auto‖ per row, vectorised here rather than per step, into the row
+        # buffer's place for it
         op, auto, end = self._refs
-        f32[self._gap_at] = np.linalg.norm(rows[:, op:auto] - rows[:, auto:end], axis=1)
-        quanta = self._quanta
-        if quanta.any():
-            k = quanta > 0
-            f32[k] = quantize(f32[k], quanta[k, None])
-        for block, cols in zip(self._blocks, (f64, f32, i64, i32), strict=True):
-            block[:, :n] = cols  # the cast to the column's type, as np.ascontiguousarray's
-        packed = self._packed
-        packed[:, : (n + 7) // 8] = np.packbits(self._btn[:n].T, axis=1, bitorder="little")
+        _row_norms(rows[:n, op:auto], rows[:n, auto:end], rows[:n, self._gap])
+        # one kernel for taking each type's columns out, rounding, casting and packing the
+        # buttons: as numpy they were ~10 calls a flush, each slow cold in the loop
+        _fill_blocks(
+            rows, n, *self._groups.values(), self._quanta, *self._blocks, self._btn, self._packed
+        )
         batch = self._batch if n == self._cap else self._batch.slice(0, n)
-        state = pa.array(self._state[:n], type=pa.string())
+        state = _string_array(self._state[:n])
         batch = batch.set_column(self._state_at, self.schema.field(self._state_at), state)
         self._write(batch)
         self.rows += n
@@ -476,6 +479,72 @@ class Recorder:
         self.flush()
         self._end()
         self.closed = True
+
+
+def _row_norms(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """‖a − b‖ of each row into ``out``: `np.linalg.norm` (axis 1) without its checks and
+    conversions, the same product and the same reduction (so numpy's sum order), in
+    four ufunc calls instead of about ten numpy calls (each dear cold, in the loop)."""
+    d = np.subtract(a, b)
+    np.sqrt(np.add.reduce(np.multiply(d, d, out=d), axis=1), out=out)
+
+
+@kernel(
+    "void(f8[:, ::1], i8, i8[::1], i8[::1], i8[::1], i8[::1], f8[::1], "
+    "f8[:, ::1], f4[:, ::1], i8[:, ::1], i4[:, ::1], b1[:, ::1], u1[:, ::1])"
+)
+def _fill_blocks(rows, n, at64, at32, at_i64, at_i32, quanta, f64, f32, i64, i32, btn, packed):
+    """The first ``n`` rows of the row buffer into a batch's blocks (`_batch_blocks`):
+    column ``at64[c]`` into row ``c`` of ``f64``, and so on per type; a float32 column
+    with a quantum ``quanta[c]`` > 0 rounded to it first; the buttons' bits packed.
+
+    As the numpy it replaced (`quantize` and the blocks' assignments): v / q, rounded
+    half to even (np.rint), times q, in float64, then the cast to the column's type
+    (float32 to nearest, the integers truncated, as ``astype``); a button column's bits
+    least significant first, the last byte's unused bits 0 (``np.packbits`` with
+    ``bitorder="little"``)."""
+    for c in range(at64.shape[0]):
+        j = at64[c]
+        for i in range(n):
+            f64[c, i] = rows[i, j]
+    for c in range(at32.shape[0]):
+        j = at32[c]
+        q = quanta[c]
+        if q > 0.0:
+            for i in range(n):
+                f32[c, i] = np.float32(np.rint(rows[i, j] / q) * q)
+        else:
+            for i in range(n):
+                f32[c, i] = np.float32(rows[i, j])
+    for c in range(at_i64.shape[0]):
+        j = at_i64[c]
+        for i in range(n):
+            i64[c, i] = np.int64(rows[i, j])
+    for c in range(at_i32.shape[0]):
+        j = at_i32[c]
+        for i in range(n):
+            i32[c, i] = np.int32(rows[i, j])
+    for k in range(btn.shape[1]):
+        for b in range((n + 7) // 8):
+            byte = 0
+            for bit in range(min(8, n - 8 * b)):
+                if btn[8 * b + bit, k]:
+                    byte |= 1 << bit
+            packed[k, b] = byte
+
+
+def _string_array(values: list[str]) -> pa.Array:
+    """``pa.array(values, type=pa.string())``, from its two buffers: the text joined
+    once, the offsets summed in Python. Arrow's conversion of a list, value by value,
+    was the dearest line of a flush in the loop (≈ 130 µs cold for 100 values; numpy
+    for the offsets ≈ 40 µs cold, against ≈ 15 for `accumulate`)."""
+    text = "".join(values)
+    data = text.encode("utf-8")
+    lengths = map(len, values) if len(data) == len(text) else (len(v.encode()) for v in values)
+    offsets = array("i", accumulate(lengths, initial=0))
+    return pa.Array.from_buffers(
+        pa.string(), len(values), [None, pa.py_buffer(offsets), pa.py_buffer(data)]
+    )
 
 
 def _batch_blocks(
