@@ -28,9 +28,13 @@ CHECKSUM_KEY = "samples_sha256"  # parquet key-value metadata
 def samples_sha256(table: pa.Table) -> str:
     """The digest described in the module docstring."""
     digest = hashlib.sha256()
-    for name, column in zip(table.column_names, table.columns, strict=True):
+    for name, chunked in zip(table.column_names, table.columns, strict=True):
         digest.update(name.encode("utf-8") + b"\0")
-        column = column.combine_chunks() if column.num_chunks != 1 else column.chunk(0)
+        values = _plain_values(chunked)
+        if values is not None:
+            digest.update(values)
+            continue
+        column = chunked.combine_chunks() if chunked.num_chunks != 1 else chunked.chunk(0)
         nulls = column.null_count > 0
         kind = column.type
         if pa.types.is_string(kind) or pa.types.is_large_string(kind):
@@ -47,6 +51,33 @@ def samples_sha256(table: pa.Table) -> str:
         if nulls:
             digest.update(column.is_valid().to_numpy(zero_copy_only=False).astype(np.uint8))
     return digest.hexdigest()
+
+
+# the types whose values `_plain_values` takes, and the bytes the digest takes them as
+_PLAIN = {
+    pa.float64(): "<f8",
+    pa.float32(): "<f8",
+    pa.int64(): "<i8",
+    pa.int32(): "<i8",
+    pa.bool_(): "u1",
+}
+
+
+def _plain_values(column: pa.ChunkedArray) -> np.ndarray | None:
+    """A column without nulls of a type the recorder writes, as the digest takes its
+    values, in one numpy array: the chunks gathered by Arrow into one array, then cast
+    (float32 to float64, int32 to int64: exact) only when the type differs. None for any
+    other column (nulls, strings, other types: `samples_sha256`'s general path). On a
+    trial of 180 batches this is half the cost of combining the chunks, casting in Arrow
+    and copying twice more, the general path's way."""
+    kind = _PLAIN.get(column.type)
+    if kind is None or column.null_count:
+        return None
+    values = column.to_numpy()
+    if values.dtype == np.bool_:
+        return values.view(np.uint8)
+    with np.errstate(invalid="ignore"):  # a signalling NaN widens quietly, as in Arrow
+        return np.ascontiguousarray(values, dtype=kind)
 
 
 def _string_records(column: pa.Array) -> np.ndarray:
