@@ -46,6 +46,7 @@ from analysis.integrity import CHECKSUM_KEY, samples_sha256
 from atvs_study.data_layout import LSL_TIME, SAMPLES_PARQUET, SAMPLES_STREAM, SCHEMA
 from atvs_study.loop import StepRecord
 from atvs_study.operators.base import AXES, BUTTONS
+from sims import jit
 from sims.base import JointKind, SystemSpec
 from sims.jit import kernel
 
@@ -326,6 +327,9 @@ class Recorder:
     ) -> None:
         if rows_per_flush < 1:
             raise ValueError("rows_per_flush must be >= 1")
+        # the flush's kernel (`_fill_blocks`) loaded now, not in the trial's first flush
+        # (a no-op once the trial's arbiter has loaded the kernels, as it does)
+        jit.load()
         self.dir = Path(trial_dir)
         self.stream_path = self.dir / SAMPLES_STREAM
         self.parquet_path = self.dir / SAMPLES_PARQUET
@@ -375,6 +379,9 @@ class Recorder:
             self.schema, [len(g) for g in self._groups.values()], self._cap
         )
         self._state_at = self.schema.get_field_index("state")
+        self._state_field = self.schema.field(self._state_at)
+        # the last whole batch of one state, and that state (`_filled_batch`)
+        self._uniform: tuple[str, pa.RecordBatch] | None = None
         self._last_flush = monotonic()
         self.closed = False
 
@@ -447,13 +454,30 @@ class Recorder:
         _fill_blocks(
             rows, n, *self._groups.values(), self._quanta, *self._blocks, self._btn, self._packed
         )
-        batch = self._batch if n == self._cap else self._batch.slice(0, n)
-        state = _string_array(self._state[:n])
-        batch = batch.set_column(self._state_at, self.schema.field(self._state_at), state)
-        self._write(batch)
+        self._write(self._filled_batch(n))
         self.rows += n
         self.batches += 1
         self._n = 0
+
+    def _filled_batch(self, n: int) -> pa.RecordBatch:
+        """The batch over the filled blocks, its first ``n`` rows, with their ``state``.
+
+        A whole batch of one state, the usual second (a task's state lasts seconds, a
+        manual trial's all along), is the last such batch again, whose columns show the
+        refilled blocks: making the strings' column and a batch with it cost about a
+        third of a flush in the loop."""
+        states = self._state
+        if n == self._cap and states.count(states[0]) == n:
+            last = self._uniform
+            if last is not None and last[0] == states[0]:
+                return last[1]
+            state = _string_array(states)
+            batch = self._batch.set_column(self._state_at, self._state_field, state)
+            self._uniform = (states[0], batch)
+            return batch
+        batch = self._batch if n == self._cap else self._batch.slice(0, n)
+        state = _string_array(states[:n])
+        return batch.set_column(self._state_at, self._state_field, state)
 
     def _write(self, batch: pa.RecordBatch) -> None:
         self._writer.write_batch(batch)

@@ -195,6 +195,35 @@ def test_each_batch_holds_its_own_rows_though_the_flush_refills_its_blocks(tmp_p
         start += b.num_rows
 
 
+def test_batches_of_one_state_and_of_several_hold_their_own_states(tmp_path):
+    # a whole batch of one state reuses the last such batch (`Recorder._filled_batch`):
+    # the same state again, another one, a mixed batch between, the first state after
+    # the mixed one, and a short last batch of that state; each read back on its own
+    import dataclasses
+
+    import pyarrow as pa
+    import pyarrow.ipc
+
+    states = ["a"] * 8 + ["b"] * 4 + ["a", "b", "a", "a"] + ["a"] * 4 + ["b"] * 4 + ["a"] * 2
+    steps = [
+        dataclasses.replace(s, cmd=dataclasses.replace(s.cmd, state=state))
+        for s, state in zip(make_steps(len(states), seed=9), states, strict=True)
+    ]
+    rec = Recorder(tmp_path, joints=JOINTS, n_logs=N_LOGS, rows_per_flush=4)
+    for s in steps:
+        rec.record(s)
+    rec.abandon()
+    with pa.OSFile(str(tmp_path / SAMPLES_STREAM), "rb") as f:
+        batches = [b for b in pyarrow.ipc.open_stream(f) if b.num_rows]
+    assert [b.num_rows for b in batches] == [4] * 6 + [2]
+    start = 0
+    for b in batches:
+        part = pa.Table.from_batches([b])
+        assert part.column("state").to_pylist() == states[start : start + b.num_rows]
+        assert_table_equals(part, steps[start : start + b.num_rows])
+        start += b.num_rows
+
+
 def test_parquet_carries_the_checksum_of_its_rows(tmp_path):
     from analysis.integrity import CHECKSUM_KEY, samples_sha256
 
