@@ -562,7 +562,10 @@ def _string_array(values: list[str]) -> pa.Array:
     once, the offsets summed in Python. Arrow's conversion of a list, value by value,
     was the dearest line of a flush in the loop (≈ 130 µs cold for 100 values; numpy
     for the offsets ≈ 40 µs cold, against ≈ 15 for `accumulate`)."""
-    text = "".join(values)
+    try:
+        text = "".join(values)
+    except TypeError:  # not all strings (None: a null), as Arrow converts them
+        return pa.array(values, type=pa.string())
     data = text.encode("utf-8")
     lengths = map(len, values) if len(data) == len(text) else (len(v.encode()) for v in values)
     offsets = array("i", accumulate(lengths, initial=0))

@@ -209,10 +209,10 @@ def ipc_bytes(array):
     return sink.getvalue().to_pybytes()
 
 
-@pytest.mark.parametrize("values", STATES)
+@pytest.mark.parametrize("values", [*STATES, ["a", None, "b"]])
 def test_string_array_is_pa_array(values):
     got, want = _string_array(values), pa.array(values, type=pa.string())
-    assert got.type == want.type and got.null_count == 0
+    assert got.type == want.type and got.null_count == values.count(None)
     assert got.equals(want) and got.to_pylist() == values
     assert ipc_bytes(got) == ipc_bytes(want)  # the stream's bytes too
 
