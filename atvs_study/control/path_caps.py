@@ -18,7 +18,8 @@ import math
 
 import numpy as np
 
-from sims.jit import jitable, kernel
+from atvs_study.control.trajectory import _max2, _min2
+from sims.jit import IN_1D, jitable, kernel
 
 
 def smoothed(s: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
@@ -32,8 +33,8 @@ def smoothed(s: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
     return _moving_average(np.ascontiguousarray(x, dtype=float), k)
 
 
-@kernel("f8[:, ::1](f8[:, ::1], i8)")
-def _moving_average(x, k):
+@jitable
+def _average(x, k):
     """The mean of each ``2k + 1`` consecutive rows of ``x`` padded with ``k`` copies of
     its first and of its last row (the ends held), from the running sum of the padded
     rows as numpy's cumsum adds it (row after row from a row of zeros): each mean is
@@ -54,6 +55,12 @@ def _moving_average(x, k):
         for j in range(m):
             out[i, j] = (run[i + width, j] - run[i, j]) / float(width)
     return out
+
+
+@kernel("f8[:, ::1](f8[:, ::1], i8)")
+def _moving_average(x, k):
+    """`_average` of ``x`` over ``k`` rows either side (`smoothed`'s kernel)."""
+    return _average(x, k)
 
 
 @jitable
@@ -118,11 +125,10 @@ def speed_cap(
     return _speed_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel)
 
 
-@kernel("f8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8)")
-def _speed_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel):
-    """`speed_cap` with the jerk's cap given (numba's cbrt would take a power, not C's
-    cbrt): the least of the four over the joints, NaN if any is (as numpy's min and
-    minimum take it)."""
+@jitable
+def _least_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel):
+    """The least of `speed_cap`'s four caps over the joints at each sample, NaN if any
+    is (as numpy's min and minimum take it)."""
     n, m = d1.shape
     out = np.empty(n)
     for i in range(n):
@@ -137,3 +143,134 @@ def _speed_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel):
                     best = c
         out[i] = best
     return out
+
+
+@kernel("f8[::1](f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8)")
+def _speed_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel):
+    """`speed_cap` with the jerk's cap given (numba's cbrt would take a power, not C's
+    cbrt): `_least_cap`."""
+    return _least_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel)
+
+
+# -- the whole cap of an evenly sampled path (a re-plan's, every time) --------------------
+
+
+def compiled_caps(
+    s: np.ndarray,
+    q: np.ndarray,
+    tip: np.ndarray | None,
+    limits: tuple[np.ndarray, np.ndarray, np.ndarray],
+    window: float,
+    *,
+    tip_speed: float,
+    tip_accel: float,
+    swing: float,
+) -> tuple[np.ndarray, float, float, float] | None:
+    """`timing.time_path`'s speed cap ``v`` and its path limits ``accel``, ``jerk`` and
+    ``j_path`` in two kernels and numpy's cbrt, the values its numpy computes
+    (`timing._numpy_caps`, which ``test_timing.py`` holds this to byte for byte): for
+    the paths a re-plan times, evenly spaced along ``s`` (`derivatives`' rule), with
+    the joint rows ``q`` (n, joints ≥ 1) and the tip's ``tip`` (n, 3). None for any
+    other path, which the caller times in numpy. The numpy around the kernels was a
+    re-plan's costliest Python (issue 21)."""
+    h = _even_step(s) if isinstance(s, np.ndarray) and s.dtype == np.float64 else 0.0
+    if not h > 0 or tip is None:
+        return None
+    n = len(s)
+    q = np.ascontiguousarray(q, dtype=float)
+    tip = np.ascontiguousarray(tip, dtype=float)
+    v_lim, a_lim, j_lim = (np.ascontiguousarray(x, dtype=float) for x in limits)
+    m = q.shape[1] if q.ndim == 2 else 0
+    if not (m > 0 and q.shape[0] == n and tip.shape == (n, 3)):
+        return None
+    if not (v_lim.shape == a_lim.shape == j_lim.shape == (m,)):
+        return None
+    k = 0 if n < 3 or window <= 0 else max(1, round(window / h))  # `smoothed`'s
+    shape = _joint_shape(q, k, h, j_lim)
+    jerk_cap = np.cbrt(shape[2])  # C's cbrt, numpy's loop (numba's would take a power)
+    return _path_caps(
+        shape[0], shape[1], jerk_cap, v_lim, a_lim, j_lim, tip, k, h, tip_speed, tip_accel, swing
+    )
+
+
+@kernel(f"f8({IN_1D})")
+def _even_step(s):
+    """The step of the samples ``s`` where `derivatives` takes them as evenly spaced
+    (the first step positive, the spread of the steps within 1e-9 of it: np.ptp of
+    np.diff, a NaN step spreading them), else 0.0."""
+    n = s.shape[0]
+    if n < 2:
+        return 0.0
+    h = s[1] - s[0]
+    hi = lo = h
+    for i in range(1, n - 1):
+        d = s[i + 1] - s[i]
+        if d != d:
+            return 0.0
+        hi, lo = max(hi, d), min(lo, d)
+    if h != h:
+        return 0.0
+    return h if h > 0 and hi - lo <= 1e-9 * h else 0.0
+
+
+@jitable
+def _minimum(x, y):
+    """``np.minimum`` of two numbers: a NaN in either gives NaN; of two equal ones (±0)
+    the second, as numpy's loop returns it (`test_timing` holds it to it)."""
+    return x if (x < y or x != x) else y
+
+
+@kernel("f8[:, :, ::1](f8[:, ::1], i8, f8, f8[::1])")
+def _joint_shape(q, k, h, j_lim):
+    """What `time_path` reads of the joint path ``q`` sampled every ``h``, smoothed over
+    ``k`` samples either side (0: as given, `smoothed`): |q′|, |q″| and the jerk cap's
+    cube ``j/(3|q‴|)`` (∞ where |q‴| ≤ 1e-9), as one (3, n, joints) array (one array
+    returned costs a third of three)."""
+    x = _average(q, k) if k > 0 else q
+    d1 = _gradient(x, h)
+    d2 = _gradient(d1, h)
+    d3 = _gradient(d2, h)
+    n, m = q.shape
+    out = np.empty((3, n, m))
+    for i in range(n):
+        for j in range(m):
+            out[0, i, j] = abs(d1[i, j])
+            out[1, i, j] = abs(d2[i, j])
+            a3 = abs(d3[i, j])
+            out[2, i, j] = j_lim[j] / (3.0 * a3) if a3 > 1e-9 else np.inf
+    return out
+
+
+@kernel(
+    "Tuple((f8[::1], f8, f8, f8))(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], "
+    "f8[:, ::1], i8, f8, f8, f8, f8)"
+)
+def _path_caps(d1, d2, jerk_cap, v_lim, a_lim, j_lim, tip, k, h, tip_speed, tip_accel, swing):
+    """`time_path`'s limits from the joint path's shape (`_joint_shape`): the path
+    parameter's acceleration (half of each joint's for the ``q′s̈`` term, at most
+    ``tip_accel``) and jerk (a third of each joint's for ``q′s⃛``, ``j_path``; at most
+    the acceleration over one ``swing`` period), and at each sample the speed cap
+    (`_least_cap`) within the tip's centripetal ``κṡ² ≤ tip_accel`` (κ the norm of the
+    smoothed tip's second derivative, its squares summed in order as numpy's norm adds
+    them) and ``tip_speed``. Returns (v, accel, jerk, j_path), each as the numpy took it:
+    its min's NaN, Python's min and max, np.minimum's NaN and second of equals."""
+    n, m = d1.shape
+    a_path = j_path = np.inf
+    for i in range(n):
+        for j in range(m):
+            ca = 0.5 * a_lim[j] / d1[i, j] if d1[i, j] > 1e-9 else np.inf
+            cj = j_lim[j] / (3.0 * d1[i, j]) if d1[i, j] > 1e-9 else np.inf
+            if a_path == a_path and (ca < a_path or ca != ca):
+                a_path = ca
+            if j_path == j_path and (cj < j_path or cj != cj):
+                j_path = cj
+    accel = _min2(tip_accel, a_path)
+    jerk = _min2(accel / _max2(swing, 1e-3), j_path)
+    v = _least_cap(d1, d2, jerk_cap, v_lim, a_lim, j_lim, accel)
+    p = _average(tip, k) if k > 0 else tip
+    p2 = _gradient(_gradient(p, h), h)
+    for i in range(n):
+        kappa = math.sqrt(p2[i, 0] * p2[i, 0] + p2[i, 1] * p2[i, 1] + p2[i, 2] * p2[i, 2])
+        bend = math.sqrt(tip_accel / kappa) if kappa > 1e-9 else np.inf
+        v[i] = _minimum(_minimum(v[i], bend), tip_speed)
+    return v, accel, jerk, j_path

@@ -42,7 +42,7 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from atvs_study.control.braking import _interp, _least_room
-from atvs_study.control.path_caps import derivatives, smoothed, speed_cap
+from atvs_study.control.path_caps import compiled_caps, derivatives, smoothed, speed_cap
 from atvs_study.control.tip import TipKinematics
 from atvs_study.control.trajectory import arc_lengths
 from sims.base import JointSpec
@@ -312,9 +312,38 @@ def time_path(
     T = 2.29 s, 2.4 s against 4.1 s. A smaller change (slowing for a corner) is a pulse
     shorter than T and leaves more swing than the ramps did.
     """
+    lims = (limits.velocity, limits.acceleration, limits.jerk)
+    tips = {"tip_speed": tip_speed, "tip_accel": tip_accel, "swing": swing}
+    # a re-plan's path (evenly sampled, with the tip's samples) in kernels, any other in
+    # the numpy they were written from
+    caps = compiled_caps(s, q, tip, lims, window, **tips)
+    if caps is None:
+        caps = _numpy_caps(s, q, tip, lims, window, **tips)
+    v, accel, jerk, j_path = caps
+    if one_period and len(s) > 1 and math.isfinite(j_path):
+        period = max(swing, 1e-3)
+        reach = max(min(float(v.max()), float(s[-1] - s[0]) / period), 1e-3)
+        accel = float(min(accel, reach / period))
+        jerk = float(max(j_path, jerk))
+    return PathTiming(s=s, v_cap=v, accel=accel, jerk=jerk, end_aware=end_aware)
+
+
+def _numpy_caps(
+    s: np.ndarray,
+    q: np.ndarray,
+    tip: np.ndarray | None,
+    limits: tuple[np.ndarray, np.ndarray, np.ndarray],
+    window: float,
+    *,
+    tip_speed: float,
+    tip_accel: float,
+    swing: float,
+) -> tuple[np.ndarray, float, float, float]:
+    """`time_path`'s speed cap and path limits (v, accel, jerk, j_path) in numpy: for
+    any path, and the reference `compiled_caps` is held to."""
     qs = smoothed(s, np.asarray(q, dtype=float), window)
     d1, d2, d3 = (np.abs(d) for d in derivatives(s, qs))
-    v_lim, a_lim, j_lim = limits.velocity, limits.acceleration, limits.jerk
+    v_lim, a_lim, j_lim = limits
     with np.errstate(divide="ignore", invalid="ignore"):
         a_path = np.where(d1 > 1e-9, 0.5 * a_lim / d1, np.inf).min()
         j_path = np.where(d1 > 1e-9, j_lim / (3.0 * d1), np.inf).min()
@@ -325,13 +354,7 @@ def time_path(
             _, p2, _ = derivatives(s, smoothed(s, np.asarray(tip, dtype=float), window))
             kappa = np.linalg.norm(p2, axis=1)
             v = np.minimum(v, np.sqrt(np.where(kappa > 1e-9, tip_accel / kappa, np.inf)))
-    v = np.minimum(v, tip_speed)
-    if one_period and len(s) > 1 and math.isfinite(j_path):
-        period = max(swing, 1e-3)
-        reach = max(min(float(v.max()), float(s[-1] - s[0]) / period), 1e-3)
-        accel = float(min(accel, reach / period))
-        jerk = float(max(j_path, jerk))
-    return PathTiming(s=s, v_cap=v, accel=accel, jerk=jerk, end_aware=end_aware)
+    return np.minimum(v, tip_speed), accel, jerk, float(j_path)
 
 
 def straight_joint_path(
