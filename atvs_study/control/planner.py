@@ -53,6 +53,7 @@ from functools import cached_property
 
 import numpy as np
 
+from atvs_study.control.braking import _maximum
 from atvs_study.control.trajectory import (
     Segments,
     _clamp,
@@ -63,7 +64,7 @@ from atvs_study.control.trajectory import (
     segments,
 )
 from sims.base import Box, Scene
-from sims.jit import IN_1D, jitable, kernel
+from sims.jit import IN_1D, IN_2D, jitable, kernel
 
 _EPS = 1e-3  # corners sit this far outside the grown boxes, so face-hugging edges are free
 
@@ -181,6 +182,12 @@ class Planner:
         self._ws_lo = np.subtract(ws.center, ws.half_size, dtype=float)
         self._ws_hi = np.add(ws.center, ws.half_size, dtype=float)
         self._cache: dict[Carried, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        # the last body asked for and its boxes: a re-plan asks three times for its leg's
+        # body, the same object, which hashing the dataclass found again at 1 µs a time
+        self._last: tuple[Carried, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+        # the real obstacles grown by the clearance alone, which a portal's column keeps
+        c = self.config.clearance
+        self._lo_c, self._hi_c = self._lo - c, self._hi + c
 
     # -- geometry ----------------------------------------------------------------------
     def grown(self, body: Carried) -> tuple[np.ndarray, np.ndarray]:
@@ -189,6 +196,14 @@ class Planner:
         return lo, hi
 
     def _grown(self, body: Carried) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        last = self._last
+        if last is not None and last[0] is body:
+            return last[1]
+        boxes = self._grown_for(body)
+        self._last = (body, boxes)
+        return boxes
+
+    def _grown_for(self, body: Carried) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         body = body.disc
         if body not in self._cache:
             c = self.config.clearance
@@ -262,6 +277,18 @@ class Planner:
             oriented = self._plan_oriented(start, goal, body, yaw, slew, lift_off)
             if oriented is not None:
                 return oriented
+        return self._make(*self._path(start, goal, body, slew, lift_off))
+
+    def _path(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        body: Carried,
+        slew: float | None,
+        lift_off: bool,
+    ) -> tuple[np.ndarray, str, bool]:
+        """`plan`'s way points for the disc (not yet simplified), kind and clearance,
+        from ``start`` to ``goal`` in the workspace."""
         lo, hi, corners = self._grown(body)
         s_top, s_ok = self._portal(start, lo, hi)
         g_top, g_ok = self._portal(goal, lo, hi)
@@ -283,7 +310,7 @@ class Planner:
             smooth = self._smooth(a, b, lo, hi, slew)
         if smooth is not None:
             # already swung around the column: not passed through `_around_column` again
-            return self._make(np.array([*head, *smooth, *tail]), "smooth", ok)
+            return np.array([*head, *smooth, *tail]), "smooth", ok
         if straight:
             pts, kind = np.array([*head, *tail]), "straight"
         else:
@@ -297,7 +324,7 @@ class Planner:
                 pts, kind, ok = np.array([*head, *tail]), "fallback", False
         if slew is not None and self.scene.slew is not None:
             pts = self._around_column(pts, slew, lo, hi)
-        return self._make(pts, kind, ok)
+        return pts, kind, ok
 
     def plan_via(
         self,
@@ -320,11 +347,15 @@ class Planner:
         top, _ = self._portal(self.clip(via), lo, hi)
         if top is not None:
             via = top
-        first = self.plan(start, via, body, slew=slew, lift_off=lift_off)
-        at_via = None if slew is None else self._slew_angle(first.points, slew)
-        second = self.plan(via, goal, body, slew=at_via, lift_off=False)
-        pts = np.vstack([first.points, second.points[1:]])
-        return self._make(pts, "via", first.ok and second.ok)
+        # the two legs as `plan` makes them (without a yaw), their points simplified, not
+        # made into plans of their own
+        via = self.clip(via)
+        first, _, first_ok = self._path(self.clip(start), via, body, slew, lift_off)
+        first = _simplify(first)
+        at_via = None if slew is None else self._slew_angle(first, slew)
+        second, _, second_ok = self._path(via, self.clip(goal), body, at_via, False)
+        pts = np.vstack([first, _simplify(second)[1:]])
+        return self._make(pts, "via", first_ok and second_ok)
 
     # -- the oriented log --------------------------------------------------------------
     def _plan_oriented(
@@ -493,47 +524,24 @@ class Planner:
         col = self.scene.slew
         assert col is not None
         centre = np.array(col.center)
-        out = [pts[0]]
-        q = slew
-        for a, b in itertools.pairwise(pts):
-            ra, rb = float(np.hypot(*(a[:2] - centre))), float(np.hypot(*(b[:2] - centre)))
-            if float(np.hypot(*(b[:2] - a[:2]))) < 0.1 or min(ra, rb) < 1e-6:
-                out.append(b)  # vertical (or at the axis): no slewing in it
-                continue
-            th_a = _angle(a[:2] - centre) - col.heading
-            th_b = _angle(b[:2] - centre) - col.heading
-            q_b = self._slew_toward(b, q)
-            sweep = q_b - q
-            straight = _wrap(th_b - th_a)
-            near = _xy_distance(centre, a, b) < col.radius
-            if near or abs(sweep - straight) > 1e-6:
-                n = max(2, int(np.ceil(abs(sweep) / _ARC_STEP)))
-                s = np.arange(1, n)[:, None] / n
-                ang = col.heading + q + s[:, 0] * sweep
-                r = np.maximum(ra + s[:, 0] * (rb - ra), col.radius)
-                arc = np.column_stack(
-                    [
-                        centre[0] + r * np.cos(ang),
-                        centre[1] + r * np.sin(ang),
-                        a[2] + s[:, 0] * (b[2] - a[2]),
-                    ]
-                )
-                legs = np.vstack([a, arc])
-                if not _hits(legs, np.vstack([arc, b]), lo, hi).any():
-                    out.extend(arc)
-            out.append(b)
-            q = q_b
-        return np.array(out)
+        pts = np.ascontiguousarray(pts, dtype=float)
+        # numpy's parts, as they were: the directions (SVML's arctan2 on this host, not
+        # the C library's) and each move's horizontal distance from the axis (`@`)
+        th = _directions(pts, centre, col.heading)
+        near = np.array([_xy_distance(centre, a, b) < col.radius for a, b in itertools.pairwise(pts)])
+        return _swung(
+            pts, th, near.astype(np.bool_), float(slew), centre, col.heading, col.radius,
+            col.lower, col.upper, lo, hi,
+        )  # fmt: skip
 
     def _slew_angle(self, pts: np.ndarray, slew: float) -> float:
         """The slew angle at the end of ``pts`` when the crane starts at ``slew``."""
         col = self.scene.slew
         assert col is not None
-        q = slew
-        for b in pts[1:]:
-            if float(np.hypot(b[0] - col.center[0], b[1] - col.center[1])) > 1e-6:
-                q = self._slew_toward(b, q)
-        return q
+        centre = np.array(col.center)
+        pts = np.ascontiguousarray(pts, dtype=float)
+        th = _directions(pts, centre, col.heading)
+        return _slew_along(pts, th, float(slew), centre, col.lower, col.upper)
 
     def _slew_toward(self, p: np.ndarray, q: float) -> float:
         """The slew angle pointing at ``p`` nearest ``q`` within the slew range."""
@@ -549,23 +557,10 @@ class Planner:
     def _portal(
         self, p: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> tuple[np.ndarray | None, bool]:
-        """If ``p`` is inside grown boxes, the point straight above it that is clear."""
-        top = p.copy()
-        for _ in range(len(lo) + 1):
-            inside = _inside(top[None], lo, hi)[0]
-            if not inside.any():
-                break
-            top[2] = hi[inside, 2].max() + _EPS
-        else:  # pragma: no cover - bounded by the number of boxes
-            return None, False
-        if top[2] == p[2]:
-            return None, True
-        ok = top[2] <= self._ws_hi[2] + 1e-9
-        top[2] = min(top[2], self._ws_hi[2])
-        # The column itself must keep the clearance from the real obstacles.
-        c = self.config.clearance
-        ok = ok and not _hits(p[None], top[None], self._lo - c, self._hi + c).any()
-        return top, bool(ok)
+        """If ``p`` is inside grown boxes, the point straight above it that is clear
+        (`_portal_top`), and whether the way up keeps the clearance."""
+        top, kind = _portal_top(p, lo, hi, self._ws_hi[2], self._lo_c, self._hi_c)
+        return (None, kind == _CLEAR) if kind <= _CLEAR else (top, kind == _PORTAL_OK)
 
     def _lift(
         self, a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray
@@ -996,20 +991,27 @@ def _angle(v: np.ndarray) -> float:
     return float(np.arctan2(v[1], v[0]))
 
 
+@jitable
 def _wrap(a: float) -> float:
-    """``a`` in (−π, π]."""
+    """``a`` in (−π, π] (Python's float modulo, which a kernel's copies)."""
     return float(np.pi - (np.pi - a) % (2 * np.pi))
 
 
+@jitable
 def _slew_target(theta: float, q: float, lower: float, upper: float) -> float:
     """The slew angle pointing at direction ``theta`` that is nearest ``q`` within
-    ``lower``..``upper`` (a ±190° slew reaches 170°–190° two ways round)."""
+    ``lower``..``upper`` (a ±190° slew reaches 170°–190° two ways round): of the turns
+    one back, none and one on, the first nearest of those in range, else the nearest
+    limit."""
     base = q + _wrap(theta - q)
-    candidates = [base + k * 2 * np.pi for k in (-1, 0, 1)]
-    inside = [c for c in candidates if lower - 1e-9 <= c <= upper + 1e-9]
-    if not inside:  # not reachable: the nearest limit
-        return min(max(base, lower), upper)
-    return min(inside, key=lambda c: abs(c - q))
+    best, found = base, False
+    for k in (-1, 0, 1):
+        c = base + k * 2 * np.pi
+        if lower - 1e-9 <= c <= upper + 1e-9 and (not found or abs(c - q) < abs(best - q)):
+            best, found = c, True
+    if not found:  # not reachable: the nearest limit (Python's min(max(...)))
+        return _min2(_max2(base, lower), upper)
+    return best
 
 
 def _xy_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -1018,6 +1020,76 @@ def _xy_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     dd = float(d @ d)
     t = 0.0 if dd == 0 else min(max(float((c - a[:2]) @ d) / dd, 0.0), 1.0)
     return float(np.hypot(*(a[:2] + t * d - c)))
+
+
+def _directions(pts: np.ndarray, centre: np.ndarray, heading: float) -> np.ndarray:
+    """The direction of each point from the column's axis against its heading (rad):
+    numpy's arctan2, which a kernel cannot copy (SVML's on an AVX-512 host), as
+    `_angle` takes it of one point."""
+    return np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]) - heading
+
+
+@kernel(f"f8({IN_2D}, {IN_1D}, f8, f8[::1], f8, f8)")
+def _slew_along(pts, th, q, centre, lower, upper):
+    """`Planner._slew_angle`: the slew angle at the end of ``pts`` from ``q``, turned
+    toward every point off the axis in turn (`_slew_target`; ``th`` `_directions`)."""
+    for i in range(1, pts.shape[0]):
+        if math.hypot(pts[i, 0] - centre[0], pts[i, 1] - centre[1]) > 1e-6:
+            q = _slew_target(th[i], q, lower, upper)
+    return q
+
+
+@kernel(
+    f"f8[:, ::1](f8[:, ::1], {IN_1D}, b1[::1], f8, f8[::1], f8, f8, f8, f8, f8[:, :], f8[:, :])"
+)
+def _swung(pts, th, near, q, centre, heading, radius, lower, upper, lo, hi):
+    """`Planner._around_column`'s path: each move a→b that passes ``near`` the axis or
+    whose straight line turns the slew the other way than the range allows (from
+    slew ``q``, `_slew_target`) swung around it as an arc of 5° steps, radius (at
+    least the column's) and height blended from end to end, unless the arc hits a
+    box; vertical moves (under 0.1 m across) and moves from the axis left straight.
+    ``th``: `_directions`; ``near``: per move, `_xy_distance` < ``radius``. The sums
+    as numpy's arc took them, cos and sin the C library's as numpy's are."""
+    k = pts.shape[0]
+    if k == 0:
+        return pts.copy()
+    out = np.empty((4 * k, 3))
+    out[0] = pts[0]
+    m = 1
+    for i in range(k - 1):
+        a, b = pts[i], pts[i + 1]
+        ra = math.hypot(a[0] - centre[0], a[1] - centre[1])
+        rb = math.hypot(b[0] - centre[0], b[1] - centre[1])
+        arc = np.empty((0, 3))
+        if not (math.hypot(b[0] - a[0], b[1] - a[1]) < 0.1 or _min2(ra, rb) < 1e-6):
+            q_b = _slew_target(th[i + 1], q, lower, upper)
+            sweep = q_b - q
+            straight = _wrap(th[i + 1] - th[i])
+            if near[i] or abs(sweep - straight) > 1e-6:
+                n = max(2, int(math.ceil(abs(sweep) / _ARC_STEP)))
+                arc = np.empty((n - 1, 3))
+                for j in range(1, n):
+                    s = j / n
+                    ang = heading + q + s * sweep
+                    r = _maximum(ra + s * (rb - ra), radius)
+                    arc[j - 1, 0] = centre[0] + r * math.cos(ang)
+                    arc[j - 1, 1] = centre[1] + r * math.sin(ang)
+                    arc[j - 1, 2] = a[2] + s * (b[2] - a[2])
+                clear = not _hit_any(a, arc[0], lo, hi)
+                for j in range(n - 2):
+                    clear = clear and not _hit_any(arc[j], arc[j + 1], lo, hi)
+                if not (clear and not _hit_any(arc[n - 2], b, lo, hi)):
+                    arc = np.empty((0, 3))
+            q = q_b
+        if m + arc.shape[0] + 1 > out.shape[0]:
+            grown = np.empty((2 * (m + arc.shape[0] + 1), 3))
+            grown[:m] = out[:m]
+            out = grown
+        out[m : m + arc.shape[0]] = arc
+        m += arc.shape[0]
+        out[m] = b
+        m += 1
+    return out[:m].copy()
 
 
 def _dijkstra(w: np.ndarray, source: int) -> np.ndarray:
@@ -1057,6 +1129,44 @@ def _inside(p, lo, hi):
                 and lo[m, 2] < p[i, 2] < hi[m, 2]
             )
     return out
+
+
+_CLEAR, _WALLED, _PORTAL, _PORTAL_OK = 0, -1, 1, 2  # what `_portal_top` found
+
+
+@kernel("Tuple((f8[::1], i8))(f8[::1], f8[:, :], f8[:, :], f8, f8[:, :], f8[:, :])")
+def _portal_top(p, lo, hi, ws_top, lo_c, hi_c):
+    """`Planner._portal`'s column: from ``p`` straight up, over the highest of the grown
+    boxes ``lo``..``hi`` the point is strictly inside, again from there, until clear
+    (at most one box more than there are). Returns the top (at most the workspace's
+    ``ws_top``) and what it is: ``_CLEAR`` (``p`` is outside every box), ``_WALLED``
+    (no clear point found), ``_PORTAL`` (too high, or the column from ``p`` meets the
+    real boxes grown by the clearance alone, ``lo_c``..``hi_c``) or ``_PORTAL_OK``."""
+    top = p.copy()
+    found = False
+    for _ in range(lo.shape[0] + 1):
+        high, inside = -np.inf, False
+        for m in range(lo.shape[0]):
+            if (
+                lo[m, 0] < top[0] < hi[m, 0]
+                and lo[m, 1] < top[1] < hi[m, 1]
+                and lo[m, 2] < top[2] < hi[m, 2]
+            ):
+                # numpy's max of the boxes' tops: a NaN one wins
+                if high == high and (hi[m, 2] > high or hi[m, 2] != hi[m, 2]):
+                    high = hi[m, 2]
+                inside = True
+        if not inside:
+            found = True
+            break
+        top[2] = high + _EPS
+    if not found:
+        return top, _WALLED
+    if top[2] == p[2]:
+        return top, _CLEAR
+    ok = top[2] <= ws_top + 1e-9
+    top[2] = _min2(top[2], ws_top)
+    return top, _PORTAL_OK if ok and not _hit_any(p, top, lo_c, hi_c) else _PORTAL
 
 
 def _simplify(pts: np.ndarray) -> np.ndarray:
