@@ -396,7 +396,7 @@ class Planner:
             a, b = head[-1], tail[0]
             cfg = self.config
             xy = self._route(a, b, slew)
-            u = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))))
+            u = _route_lengths(xy)
             f = u / u[-1] if u[-1] > 0 else np.zeros_like(u)
             yaws = y0 + f * (y1 - y0)
             # between two samples the body is within half a step and half the turn of
@@ -467,7 +467,7 @@ class Planner:
         why the result is checked against the grown boxes once more before it is taken.
         """
         xy = self._route(a, b, slew)
-        u = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))))
+        u = _route_lengths(xy)
         need = _need_height(xy, lo, hi)
         cfg = self.config
         z = _height_profile(u, need, a[2], b[2], cfg.grade, cfg.crest)
@@ -494,19 +494,10 @@ class Planner:
             f = np.linspace(0.0, 1.0, n)[:, None]
             return a[:2] + f * (b[:2] - a[:2])
         centre = np.array(col.center)
-        ra, rb = float(np.hypot(*(a[:2] - centre))), float(np.hypot(*(b[:2] - centre)))
-        qa = self._slew_toward(a, slew) if ra > 1e-6 else slew
-        qb = self._slew_toward(b, qa) if rb > 1e-6 else qa
-        length = abs(qb - qa) * max(ra, rb) + abs(rb - ra)
-        n = max(2, int(np.ceil(length / step)) + 1)
-        f = np.linspace(0.0, 1.0, n)
-        ang = col.heading + qa + f * (qb - qa)
-        r = ra + f * (rb - ra)
-        inner = (f > 0) & (f < 1)
-        r = np.where(inner, np.maximum(r, col.radius), r)
-        xy = np.column_stack([centre[0] + r * np.cos(ang), centre[1] + r * np.sin(ang)])
-        xy[0], xy[-1] = a[:2], b[:2]
-        return xy
+        th = _directions(np.array([a, b]), centre, col.heading)
+        return _slew_route(
+            a, b, th, float(slew), centre, col.heading, col.radius, col.lower, col.upper, step
+        )
 
     # -- slewing cranes ----------------------------------------------------------------
     def _around_column(
@@ -528,7 +519,9 @@ class Planner:
         # numpy's parts, as they were: the directions (SVML's arctan2 on this host, not
         # the C library's) and each move's horizontal distance from the axis (`@`)
         th = _directions(pts, centre, col.heading)
-        near = np.array([_xy_distance(centre, a, b) < col.radius for a, b in itertools.pairwise(pts)])
+        near = np.array(
+            [_xy_distance(centre, a, b) < col.radius for a, b in itertools.pairwise(pts)]
+        )
         return _swung(
             pts, th, near.astype(np.bool_), float(slew), centre, col.heading, col.radius,
             col.lower, col.upper, lo, hi,
@@ -1029,6 +1022,47 @@ def _directions(pts: np.ndarray, centre: np.ndarray, heading: float) -> np.ndarr
     return np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]) - heading
 
 
+@kernel(f"f8[::1]({IN_2D})")
+def _route_lengths(xy):
+    """The horizontal distance along the route ``xy`` to each sample, from 0: each
+    step's hypot, summed in order as numpy's cumsum adds them."""
+    n = xy.shape[0]
+    u = np.empty(max(n, 1))  # no samples: the 0 alone, as the concatenation gave it
+    u[0] = 0.0
+    for i in range(1, n):
+        step = math.hypot(xy[i, 0] - xy[i - 1, 0], xy[i, 1] - xy[i - 1, 1])
+        u[i] = step if i == 1 else u[i - 1] + step
+    return u
+
+
+@kernel("f8[:, ::1](f8[::1], f8[::1], f8[::1], f8, f8[::1], f8, f8, f8, f8, f8)")
+def _slew_route(a, b, th, slew, centre, heading, radius, lower, upper, step):
+    """`Planner._route` of a slewing crane: the slew arc a → b the range allows from
+    ``slew`` (`_slew_target`; ``th``: `_directions` of a and b), sampled about every
+    ``step`` metres of its length, the radius blended from end to end and never nearer
+    the axis than ``radius`` between the ends. The fractions are np.linspace(0, 1, n)'s
+    (i times the step 1/(n − 1), the last one 1), the rest numpy's elementwise sums."""
+    ra = math.hypot(a[0] - centre[0], a[1] - centre[1])
+    rb = math.hypot(b[0] - centre[0], b[1] - centre[1])
+    qa = _slew_target(th[0], slew, lower, upper) if ra > 1e-6 else slew
+    qb = _slew_target(th[1], qa, lower, upper) if rb > 1e-6 else qa
+    length = abs(qb - qa) * _max2(ra, rb) + abs(rb - ra)
+    n = max(2, math.ceil(length / step) + 1)
+    df = 1.0 / (n - 1)
+    xy = np.empty((n, 2))
+    for i in range(n):
+        f = i * df + 0.0 if i < n - 1 else 1.0
+        ang = heading + qa + f * (qb - qa)
+        r = ra + f * (rb - ra)
+        if f > 0 and f < 1:
+            r = _maximum(r, radius)
+        xy[i, 0] = centre[0] + r * math.cos(ang)
+        xy[i, 1] = centre[1] + r * math.sin(ang)
+    xy[0, 0], xy[0, 1] = a[0], a[1]
+    xy[n - 1, 0], xy[n - 1, 1] = b[0], b[1]
+    return xy
+
+
 @kernel(f"f8({IN_2D}, {IN_1D}, f8, f8[::1], f8, f8)")
 def _slew_along(pts, th, q, centre, lower, upper):
     """`Planner._slew_angle`: the slew angle at the end of ``pts`` from ``q``, turned
@@ -1066,7 +1100,7 @@ def _swung(pts, th, near, q, centre, heading, radius, lower, upper, lo, hi):
             sweep = q_b - q
             straight = _wrap(th[i + 1] - th[i])
             if near[i] or abs(sweep - straight) > 1e-6:
-                n = max(2, int(math.ceil(abs(sweep) / _ARC_STEP)))
+                n = max(2, math.ceil(abs(sweep) / _ARC_STEP))
                 arc = np.empty((n - 1, 3))
                 for j in range(1, n):
                     s = j / n
