@@ -21,8 +21,8 @@ from atvs_study.control.trajectory import _search_right
 from sims.jit import IN_1D, jitable, kernel
 
 
-@kernel(f"f8(f8, {IN_1D}, {IN_1D})")
-def _interp(x, xp, fp):
+@jitable
+def _interp_at(x, xp, fp):
     """``float(np.interp(x, xp, fp))`` for one number, numpy's steps in numpy's order
     (outside the samples their end values, on a sample its value, NaN for NaN, and
     between two the slope from the left one, or from the right one where that gives NaN),
@@ -46,6 +46,12 @@ def _interp(x, xp, fp):
         if y != y and fp[j] == fp[j + 1]:
             y = fp[j]
     return y
+
+
+@kernel(f"f8(f8, {IN_1D}, {IN_1D})")
+def _interp(x, xp, fp):
+    """`_interp_at`, for Python callers."""
+    return _interp_at(x, xp, fp)
 
 
 @jitable

@@ -18,8 +18,9 @@ import math
 
 import numpy as np
 
+from atvs_study.control.braking import _interp_at
 from atvs_study.control.trajectory import _max2, _min2
-from sims.jit import IN_1D, jitable, kernel
+from sims.jit import IN_1D, IN_2D, jitable, kernel
 
 
 def smoothed(s: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
@@ -274,3 +275,23 @@ def _path_caps(d1, d2, jerk_cap, v_lim, a_lim, j_lim, tip, k, h, tip_speed, tip_
         bend = math.sqrt(tip_accel / kappa) if kappa > 1e-9 else np.inf
         v[i] = _minimum(_minimum(v[i], bend), tip_speed)
     return v, accel, jerk, j_path
+
+
+@kernel(f"Tuple((f8[::1], f8[:, ::1]))({IN_2D}, {IN_1D}, i8)")
+def _resampled(points, cum, n):
+    """`timing.joint_path`'s samples: ``n`` arc lengths from 0 to ``cum[-1]`` as
+    np.linspace spaces them (i times the step, or i/(n − 1) times the length where the
+    step is 0; the last one the length) and the way points ``points`` interpolated
+    there, each coordinate as np.interp takes it (`_interp_at`)."""
+    total = cum[cum.shape[0] - 1]
+    div = n - 1
+    step = total / div
+    s = np.empty(n)
+    for i in range(n):
+        s[i] = (i * step if step != 0 else (i / div) * total) + 0.0
+    s[n - 1] = total
+    p = np.empty((n, points.shape[1]))
+    for k in range(points.shape[1]):
+        for i in range(n):
+            p[i, k] = _interp_at(s[i], cum, points[:, k])
+    return s, p

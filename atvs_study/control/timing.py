@@ -42,7 +42,13 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
 from atvs_study.control.braking import _interp, _least_room
-from atvs_study.control.path_caps import compiled_caps, derivatives, smoothed, speed_cap
+from atvs_study.control.path_caps import (
+    _resampled,
+    compiled_caps,
+    derivatives,
+    smoothed,
+    speed_cap,
+)
 from atvs_study.control.tip import TipKinematics
 from atvs_study.control.trajectory import arc_lengths
 from sims.base import JointSpec
@@ -116,8 +122,8 @@ def joint_path(
         cum = arc_lengths(points)
     total = float(cum[-1])
     n = max(2, math.ceil(total / step) + 1)
-    s = np.linspace(0.0, total, n)
-    p = np.column_stack([np.interp(s, cum, points[:, k]) for k in range(3)])
+    # np.linspace and np.interp per coordinate, compiled (`_resampled`)
+    s, p = _resampled(np.asarray(points, dtype=float)[:, :3], np.asarray(cum, dtype=float), n)
     return s, kin.walk(np.asarray(q0, dtype=float), p), p
 
 

@@ -390,8 +390,9 @@ def test_the_compiled_caps_take_numpys_nan_infinities_and_signed_zeros() -> None
             assert _caps_equal(got, want), (where, value, target)
     # infinite limits, a tip speed of −0 and of NaN
     inf_lims = (np.full(3, np.inf), lim.acceleration, np.full(3, np.inf))
-    for lims_, speed in ((inf_lims, 1.5), (lims, -0.0), (lims, np.nan)):
-        kw2 = {**kw, "tip_speed": speed}
+    # (no tip acceleration: every cap 0, met by a tip speed of −0, the second of equals)
+    for lims_, speed, accel in ((inf_lims, 1.5, 0.8), (lims, -0.0, 0.0), (lims, np.nan, 0.8)):
+        kw2 = {**kw, "tip_speed": speed, "tip_accel": accel}
         with np.errstate(all="ignore"):
             want = _numpy_caps(s, base_q, base_tip, lims_, 0.3, **kw2)
         assert _caps_equal(path_caps.compiled_caps(s, base_q, base_tip, lims_, 0.3, **kw2), want)
@@ -415,3 +416,75 @@ def test_paths_the_kernels_do_not_take_are_left_to_the_numpy() -> None:
     ):
         assert path_caps.compiled_caps(*args, lims, 0.3, **kw) is None
     assert path_caps._even_step(s) == s[1] - s[0]
+
+
+# -- joint_path's samples ---------------------------------------------------------------
+
+
+def _old_samples(points, cum, n):
+    s = np.linspace(0.0, float(cum[-1]), n)
+    return s, np.column_stack([np.interp(s, cum, points[:, k]) for k in range(3)])
+
+
+def test_the_resampled_path_is_linspace_and_interp() -> None:
+    rng = np.random.default_rng(48)
+    for _ in range(1500):
+        k = int(rng.integers(1, 12))
+        pts = np.cumsum(
+            rng.normal(0.0, 1.0, (k, 3))
+            * rng.choice([0.0, 1e-12, 1.0], (k, 1), p=[0.15, 0.05, 0.8]),
+            axis=0,
+        )
+        cum = planner.arc_lengths(pts)
+        n = int(rng.choice([2, 3, int(rng.integers(2, 120))]))
+        s, p = path_caps._resampled(pts, cum, n)
+        want_s, want_p = _old_samples(pts, cum, n)
+        assert _same(s, want_s) and _same(p, want_p)
+    # no length, a length of −0 (a NaN way point spreads NaN), denormal steps
+    for pts, cum in (
+        (np.zeros((2, 3)), np.array([0.0, 0.0])),
+        (np.zeros((2, 3)), np.array([0.0, -0.0])),
+        (
+            np.array([[0.0, 0.0, 0.0], [np.nan, 1.0, 2.0], [1.0, 1.0, 1.0]]),
+            np.array([0.0, 1.0, 2.0]),
+        ),
+        (np.ones((3, 3)), np.array([0.0, 5e-324, 1e-323])),
+        (np.ones((1, 3)), np.array([0.0])),
+    ):
+        for n in (2, 3, 7):
+            s, p = path_caps._resampled(pts, cum, n)
+            want_s, want_p = _old_samples(pts, cum, n)
+            assert _same(s, want_s) and _same(p, want_p)
+
+
+def test_the_compiled_arc_lengths_are_numpys() -> None:
+    from atvs_study.control.trajectory import arc_lengths
+
+    def old(path):
+        return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+
+    rng = np.random.default_rng(50)
+    for _ in range(2000):
+        k = int(rng.integers(0, 40))
+        scale = np.exp(rng.uniform(-30.0, 30.0, (k, 3)))
+        path = np.cumsum(rng.normal(size=(k, 3)) * scale * (rng.random((k, 1)) < 0.9), axis=0)
+        assert _same(arc_lengths(path), old(path))
+    odd = np.array(
+        [
+            [0.0, -0.0, 0.0],
+            [-0.0, 0.0, -0.0],
+            [np.inf, 0.0, 1.0],
+            [np.nan, 1.0, 2.0],
+            [1.0, 2.0, 3.0],
+            [1e308, 1e308, 0.0],
+            [-1e308, 0.0, 0.0],
+        ]
+    )
+    for i, j in itertools.combinations(range(len(odd) + 1), 2):
+        with np.errstate(all="ignore"):
+            assert _same(arc_lengths(odd[i:j]), old(odd[i:j]))
+    frozen = np.cumsum(rng.normal(size=(9, 3)), axis=0)
+    frozen.flags.writeable = False  # a plan's points may be read-only
+    assert _same(arc_lengths(frozen), old(frozen))
+    planar = rng.normal(size=(6, 2))  # not 3-D: the numpy
+    assert _same(arc_lengths(planar), old(planar))
