@@ -46,7 +46,6 @@ Everything is vectorised numpy; a plan costs well under a control period (see
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -517,14 +516,15 @@ class Planner:
         centre = np.array(col.center)
         pts = np.ascontiguousarray(pts, dtype=float)
         # numpy's parts, as they were: the directions (SVML's arctan2 on this host, not
-        # the C library's) and each move's horizontal distance from the axis (`@`)
+        # the C library's) and the two products of each move's distance from the axis
+        # (`_xy_distance`'s `@`, OpenBLAS's fused multiply-add)
         th = _directions(pts, centre, col.heading)
-        near = np.array(
-            [_xy_distance(centre, a, b) < col.radius for a, b in itertools.pairwise(pts)]
-        )
+        d = pts[1:, :2] - pts[:-1, :2]
+        c = centre - pts[:-1, :2]
+        dots = np.array([(d[i] @ d[i], c[i] @ d[i]) for i in range(len(d))]).reshape(-1, 2)
         return _swung(
-            pts, th, near.astype(np.bool_), float(slew), centre, col.heading, col.radius,
-            col.lower, col.upper, lo, hi,
+            pts, th, dots, float(slew), centre, col.heading, col.radius, col.lower, col.upper,
+            lo, hi,
         )  # fmt: skip
 
     def _slew_angle(self, pts: np.ndarray, slew: float) -> float:
@@ -1015,6 +1015,15 @@ def _xy_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.hypot(*(a[:2] + t * d - c)))
 
 
+@jitable
+def _xy_gap(c, a, b, dd, cd):
+    """`_xy_distance` from ``c`` to a→b given its two products ``dd`` = d·d and
+    ``cd`` = (c − a)·d (d = b − a, horizontal), which stay numpy's (`@`)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    t = 0.0 if dd == 0 else _min2(_max2(cd / dd, 0.0), 1.0)
+    return math.hypot(a[0] + t * dx - c[0], a[1] + t * dy - c[1])
+
+
 def _directions(pts: np.ndarray, centre: np.ndarray, heading: float) -> np.ndarray:
     """The direction of each point from the column's axis against its heading (rad):
     numpy's arctan2, which a kernel cannot copy (SVML's on an AVX-512 host), as
@@ -1074,15 +1083,16 @@ def _slew_along(pts, th, q, centre, lower, upper):
 
 
 @kernel(
-    f"f8[:, ::1](f8[:, ::1], {IN_1D}, b1[::1], f8, f8[::1], f8, f8, f8, f8, f8[:, :], f8[:, :])"
+    f"f8[:, ::1](f8[:, ::1], {IN_1D}, f8[:, ::1], f8, f8[::1], f8, f8, f8, f8, f8[:, :], f8[:, :])"
 )
-def _swung(pts, th, near, q, centre, heading, radius, lower, upper, lo, hi):
+def _swung(pts, th, dots, q, centre, heading, radius, lower, upper, lo, hi):
     """`Planner._around_column`'s path: each move a→b that passes ``near`` the axis or
     whose straight line turns the slew the other way than the range allows (from
     slew ``q``, `_slew_target`) swung around it as an arc of 5° steps, radius (at
     least the column's) and height blended from end to end, unless the arc hits a
     box; vertical moves (under 0.1 m across) and moves from the axis left straight.
-    ``th``: `_directions`; ``near``: per move, `_xy_distance` < ``radius``. The sums
+    ``th``: `_directions`; ``dots``: per move, the products d·d and (centre − a)·d of
+    `_xy_distance` (`_xy_gap`), which passes ``near`` the axis within ``radius``. The sums
     as numpy's arc took them, cos and sin the C library's as numpy's are."""
     k = pts.shape[0]
     if k == 0:
@@ -1099,7 +1109,8 @@ def _swung(pts, th, near, q, centre, heading, radius, lower, upper, lo, hi):
             q_b = _slew_target(th[i + 1], q, lower, upper)
             sweep = q_b - q
             straight = _wrap(th[i + 1] - th[i])
-            if near[i] or abs(sweep - straight) > 1e-6:
+            near = _xy_gap(centre, a, b, dots[i, 0], dots[i, 1]) < radius
+            if near or abs(sweep - straight) > 1e-6:
                 n = max(2, math.ceil(abs(sweep) / _ARC_STEP))
                 arc = np.empty((n - 1, 3))
                 for j in range(1, n):

@@ -40,8 +40,28 @@ def arc_lengths(path: np.ndarray) -> np.ndarray:
     lengths do not change until it is re-planned, `atvs_study.control.planner.Plan.cum`);
     without it they compute it themselves. Either way the result is the same.
     """
+    if isinstance(path, np.ndarray) and path.ndim == 2 and path.shape[1] == 3:
+        if path.dtype == np.float64:
+            return _arc_lengths(path)
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     return np.concatenate(([0.0], np.cumsum(seg)))
+
+
+@kernel(f"f8[::1]({IN_2D})")
+def _arc_lengths(path):
+    """`arc_lengths` of a path of 3-D points, compiled (every re-plan's new plan, and the
+    trackers' paths): each step's length as numpy's norm takes it (the squares added in
+    order, then the root), summed in order as cumsum adds them, after a 0."""
+    n = path.shape[0]
+    cum = np.empty(max(n, 1))  # no points: the 0 alone, as the concatenation gave it
+    cum[0] = 0.0
+    for i in range(1, n):
+        d0 = path[i, 0] - path[i - 1, 0]
+        d1 = path[i, 1] - path[i - 1, 1]
+        d2 = path[i, 2] - path[i - 1, 2]
+        seg = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        cum[i] = seg if i == 1 else cum[i - 1] + seg
+    return cum
 
 
 def clamp(x: float, lo: float, hi: float) -> float:
