@@ -488,3 +488,23 @@ def test_the_compiled_arc_lengths_are_numpys() -> None:
     assert _same(arc_lengths(frozen), old(frozen))
     planar = rng.normal(size=(6, 2))  # not 3-D: the numpy
     assert _same(arc_lengths(planar), old(planar))
+
+
+def test_the_distance_from_the_axis_is_xy_distances_given_its_products() -> None:
+    """`_xy_gap` (compiled, as `_swung` takes it in) against `_xy_distance`, whose two
+    products it is handed: moves past, onto and away from the point, of no length."""
+    import numba
+
+    from sims import jit as sims_jit
+
+    sims_jit.load()
+    gap = numba.njit(cache=False)(planner._xy_gap)
+    rng = np.random.default_rng(51)
+    c = rng.normal(size=(4000, 2)) * 3.0
+    a = rng.normal(size=(4000, 3)) * 4.0
+    b = a + rng.normal(size=(4000, 3)) * rng.choice([0.0, 1e-9, 1.0, 5.0], (4000, 1))
+    b[::7, :2] = c[::7]  # ending on the point
+    for ci, ai, bi in zip(c, a, b, strict=True):
+        d = bi[:2] - ai[:2]
+        got = gap(ci, ai, bi, float(d @ d), float((ci - ai[:2]) @ d))
+        assert np.float64(got).tobytes() == np.float64(_xy_distance(ci, ai, bi)).tobytes()
