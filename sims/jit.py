@@ -45,7 +45,18 @@ from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["IN_1D", "IN_2D", "c_function", "jitable", "kernel", "load", "objmode"]
+__all__ = [
+    "IN_1D",
+    "IN_2D",
+    "c_function",
+    "dot2",
+    "dot3",
+    "dot_fused",
+    "jitable",
+    "kernel",
+    "load",
+    "objmode",
+]
 
 # A kernel's float array input in its signature: any layout, and read-only, which a
 # writable array matches as well (a `Plan` keeps its arc lengths read-only; a signature
@@ -124,8 +135,10 @@ class _CFunction:
         from numba.core import sigutils
 
         # the library is the one Python loaded already (same path): its symbols are
-        # made global, no second copy of the engine's state is made
-        binding.load_library_permanently(self.library)
+        # made global, no second copy of the engine's state is made; none for an LLVM
+        # intrinsic (``llvm.*``), which LLVM itself provides
+        if self.library:
+            binding.load_library_permanently(self.library)
         args, ret = sigutils.normalize_signature(self.signature)
         declared = types.ExternalFunction(self.symbol, ret(*args))
         module = vars(sys.modules[self.module])
@@ -210,3 +223,52 @@ def _type_objmode() -> None:
     from numba.extending import typeof_impl
 
     typeof_impl.register(_ObjMode)(lambda val, c: types.ContextManager(val))
+
+
+# -- numpy's small dot products, as this host's numpy adds them ---------------------------
+# A kernel that replaces ``a @ b`` or ``v.dot(v)`` on 2- or 3-vectors must add the products
+# as numpy's BLAS does here, and that differs between CPUs: OpenBLAS's Haswell kernels (an
+# AVX2 host, and the test suite's pin) add each rounded product to a running sum from
+# zero, its SkylakeX kernels (AVX-512) fuse each product into the running sum, one
+# rounding per term (an FMA chain from zero). `dot_fused` asks numpy which, once a
+# process; the kernels take the answer as an argument (so their cache holds on both) and
+# add by `dot2`/`dot3`. Only kernels may call those: the fused multiply-add is LLVM's.
+_fma = c_function(__name__, "llvm.fma.f64", "f8(f8, f8, f8)", "")
+
+_fused: list[bool] = []
+
+
+def dot_fused() -> bool:
+    """Whether numpy's dot of small float64 vectors fuses each product into its running sum
+    on this host (True) or adds the rounded products in order (False). The probe's second
+    product, (1 + 2⁻²⁷)², is 1 + 2⁻²⁶ + 2⁻⁵⁴: rounded before it is added to −1 the 2⁻⁵⁴
+    is lost, fused it is kept. A numpy that does neither raises (the kernels that take
+    the answer would not reproduce it)."""
+    if not _fused:
+        import numpy as np
+
+        x = 1.0 + 2.0**-27
+        got = float(np.array([-1.0, x, 0.0]) @ np.array([1.0, x, 0.0]))
+        if got not in (2.0**-26, 2.0**-26 + 2.0**-54):
+            raise RuntimeError(f"numpy's dot adds neither in order nor fused here ({got!r})")
+        _fused.append(got != 2.0**-26)
+    return _fused[0]
+
+
+@jitable
+def _add_product(fused, acc, a, b):
+    """``acc + a·b`` as numpy's dot adds one term (`dot_fused`)."""
+    return _fma(a, b, acc) if fused else acc + a * b
+
+
+@jitable
+def dot2(fused, a0, a1, b0, b1):
+    """numpy's dot of (a0, a1) and (b0, b1) on this host (`dot_fused`), from zero."""
+    return _add_product(fused, _add_product(fused, 0.0, a0, b0), a1, b1)
+
+
+@jitable
+def dot3(fused, a0, a1, a2, b0, b1, b2):
+    """numpy's dot of (a0, a1, a2) and (b0, b1, b2) on this host (`dot_fused`), from zero."""
+    acc = _add_product(fused, _add_product(fused, 0.0, a0, b0), a1, b1)
+    return _add_product(fused, acc, a2, b2)

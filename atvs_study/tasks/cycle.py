@@ -39,6 +39,7 @@ import numpy as np
 from atvs_study.command import Event
 from atvs_study.control.planner import Carried, Plan, Planner, PlannerConfig
 from atvs_study.control.timing import (
+    GRAVITY,
     MotionLimits,
     PathTiming,
     actuator_lag,
@@ -56,7 +57,8 @@ from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
 from atvs_study.tasks.grapple import (
-    acceleration,
+    _acceleration,
+    _rotate,
     axis_error,
     fit_error,
     rotate,
@@ -64,7 +66,7 @@ from atvs_study.tasks.grapple import (
 )
 from atvs_study.tasks.placement import CLEARANCE, SWING_TOL, place_spot, place_xy
 from sims.base import JointRole, Observation, Scene, SystemSpec
-from sims.jit import IN_1D, IN_2D, kernel
+from sims.jit import IN_1D, IN_2D, dot2, dot3, dot_fused, jitable, kernel
 
 LEGS = ("to_pick", "to_place")
 
@@ -209,6 +211,7 @@ class WorkCycle:
             ),
         )
         self.frame = spec.grapple
+        self._grip_axis = np.array(self.frame.grip_axis, dtype=float)  # for the kernels
         slew = scene.slew
         self._slew_joint = (
             spec.index(slew.joint) if slew is not None and slew.joint in spec.joint_names else None
@@ -227,7 +230,8 @@ class WorkCycle:
         self._grapple_prev: list[np.ndarray] = []  # the last two periods' grapple positions
         self._grapple_acc = np.zeros(3)  # its acceleration, by their second difference
         self._dt_prev = 0.0
-        self._rest: np.ndarray | None = None  # the carried grapple's rest offset, its frame
+        # the carried grapple's rest offset in its frame (along, across its grip axis)
+        self._rest: tuple[float, float] | None = None
         self._rest_n = 0  # … from this many samples
         self._initial: set[int] | None = None
         self._placed: set[int] = set()  # placed by this cycle (not there at the start)
@@ -394,12 +398,12 @@ class WorkCycle:
         the release caught the grapple 4.4 cm off plumb (1.81°). From version 9 the
         offset is counted from the rest `_track_grapple` estimates; no mass or grip
         needs to be known."""
-        g = obs.grapple_pos - obs.tip
-        k = 2.0 * np.pi / swing_period(vnorm(g))
-        rest = self._rest_offset(obs)
-        if rest is not None:
-            g = g - rest
-        return np.array([k * g[0], k * g[1], 0.0])
+        rest = self._rest if self.config.swing_rest else None  # none before version 9
+        r0, r1 = (0.0, 0.0) if rest is None else rest
+        return _damping(
+            obs.grapple_pos, obs.tip, obs.grapple_quat, self._grip_axis, r0, r1,
+            rest is not None, dot_fused(),
+        )  # fmt: skip
 
     def _track_grapple(self, obs: Observation, dt: float) -> None:
         """Keep the grapple's acceleration a (m/s²) from its last three positions, one
@@ -413,38 +417,22 @@ class WorkCycle:
         rotator and the slew turn it (`_swing_damping`)."""
         hist = self._grapple_prev
         if len(hist) == 2 and dt > 0 and self._dt_prev > 0:
-            self._grapple_acc = acceleration(obs.grapple_pos, hist[1], hist[0], dt, self._dt_prev)
+            _acceleration(obs.grapple_pos, hist[1], hist[0], dt, self._dt_prev, self._grapple_acc)
         self._grapple_prev = [*hist[-1:], obs.grapple_pos.copy()]
         self._dt_prev = dt
         if self._state != "to_place" or not obs.held or len(hist) < 2:
             self._rest = None
             return
-        g = obs.grapple_pos - obs.tip
-        period = swing_period(vnorm(g))
-        w2 = (2.0 * np.pi / period) ** 2
-        r = g[:2] + self._grapple_acc[:2] / w2
-        u, n = self._heading(obs)
-        local = np.array([r @ u, r @ n])
+        l0, l1 = _rest_sample(
+            obs.grapple_pos, obs.tip, self._grapple_acc, obs.grapple_quat, self._grip_axis,
+            dot_fused(), 2.0,
+        )  # fmt: skip
         if self._rest is None:
-            self._rest, self._rest_n = local, 1
+            self._rest, self._rest_n = (l0, l1), 1
         else:
             self._rest_n += 1  # the mean of every sample since the grip
-            self._rest = self._rest + (local - self._rest) / self._rest_n
-
-    def _heading(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-        """The grapple's grip axis, level, and the level axis across it."""
-        a = rotate(obs.grapple_quat, self.frame.grip_axis)[:2]
-        u = a / max(vnorm(a), 1e-9)
-        return u, np.array([-u[1], u[0]])
-
-    def _rest_offset(self, obs: Observation) -> np.ndarray | None:
-        """Where the carried grapple rests off the tip (3,), horizontal; None before
-        version 9 or with no estimate (`_track_grapple`)."""
-        if not self.config.swing_rest or self._rest is None:
-            return None
-        u, n = self._heading(obs)
-        r = self._rest[0] * u + self._rest[1] * n
-        return np.array([r[0], r[1], 0.0])
+            n, (r0, r1) = self._rest_n, self._rest
+            self._rest = (r0 + (l0 - r0) / n, r1 + (l1 - r1) / n)
 
     def _yaw_feedforward(self, obs: Observation) -> float:
         """Rotator speed (rad/s) that turns the held log at its planned yaw's rate along
@@ -1033,3 +1021,60 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     den = float(ab @ ab)
     u = 0.0 if den <= 0.0 else min(max(float((p - a) @ ab) / den, 0.0), 1.0)
     return float(np.linalg.norm(p - (a + u * ab)))
+
+
+# -- the carried grapple's swing, compiled (issue 21: every period a log is carried) ------
+# numpy's dot products here are the host's (`sims.jit.dot_fused`), ``two`` the square's
+# exponent passed in: Python squares with C pow, which LLVM would turn into x·x for a
+# constant exponent (glibc's pow(x, 2.0) differs from x·x for about 1 value in 1200).
+
+
+@jitable
+def _level_heading(fused, quat, axis):
+    """The grapple's grip ``axis`` turned by ``quat``, level and normalised (u), and the
+    level axis across it (n = (−u₁, u₀)): u's norm as ``vnorm`` of the 2-vector, at least
+    1e-9 (Python's max)."""
+    a0, a1, _ = _rotate(quat[0], quat[1], quat[2], quat[3], axis[0], axis[1], axis[2])
+    m = math.sqrt(dot2(fused, a0, a1, a0, a1))
+    m = 1e-9 if 1e-9 > m else m
+    u0, u1 = a0 / m, a1 / m
+    return u0, u1, -u1, u0
+
+
+@jitable
+def _swing_rate(fused, g0, g1, g2):
+    """2π over `swing_period` of the grapple hanging at offset g from the tip (rad/s), in
+    its operations: ‖g‖ as `vnorm`, ``max(hang, 1e-3)`` as Python's."""
+    hang = math.sqrt(dot3(fused, g0, g1, g2, g0, g1, g2))
+    hang = 1e-3 if 1e-3 > hang else hang
+    return 2.0 * math.pi / (2.0 * math.pi * math.sqrt(hang / GRAVITY))
+
+
+@kernel(f"UniTuple(f8, 2)({IN_1D}, {IN_1D}, f8[::1], {IN_1D}, f8[::1], b1, f8)")
+def _rest_sample(grapple_pos, tip, acc, quat, axis, fused, two):
+    """One sample of where the carried grapple rests (`WorkCycle._track_grapple`): its
+    offset g from the tip plus its acceleration over ω² (ω = `_swing_rate`), level, in
+    the frame of its grip axis (`_level_heading`): (r·u, r·n), numpy's dots. Positions
+    finite (the engine's) or NaN: at an infinite one ω is 0, which numpy divides by and
+    a kernel, as Python, refuses (ZeroDivisionError)."""
+    g0, g1, g2 = grapple_pos[0] - tip[0], grapple_pos[1] - tip[1], grapple_pos[2] - tip[2]
+    w2 = _swing_rate(fused, g0, g1, g2) ** two
+    r0, r1 = g0 + acc[0] / w2, g1 + acc[1] / w2
+    u0, u1, n0, n1 = _level_heading(fused, quat, axis)
+    return dot2(fused, r0, r1, u0, u1), dot2(fused, r0, r1, n0, n1)
+
+
+@kernel(f"f8[::1]({IN_1D}, {IN_1D}, {IN_1D}, f8[::1], f8, f8, b1, b1)")
+def _damping(grapple_pos, tip, quat, axis, rest0, rest1, has_rest, fused):
+    """`WorkCycle._swing_damping`'s tip velocity: ω (`_swing_rate`) times the grapple's
+    level offset from the tip, less the rest offset (``rest0`` along, ``rest1`` across
+    the grip axis) when ``has_rest``; z 0."""
+    g0, g1, g2 = grapple_pos[0] - tip[0], grapple_pos[1] - tip[1], grapple_pos[2] - tip[2]
+    k = _swing_rate(fused, g0, g1, g2)
+    if has_rest:
+        u0, u1, n0, n1 = _level_heading(fused, quat, axis)
+        g0 = g0 - (rest0 * u0 + rest1 * n0)
+        g1 = g1 - (rest0 * u1 + rest1 * n1)
+    out = np.empty(3)
+    out[0], out[1], out[2] = k * g0, k * g1, 0.0
+    return out

@@ -115,18 +115,20 @@ def acceleration(
 ) -> np.ndarray:
     """The acceleration (3,) of a point at ``p0``, ``p1``, ``p`` one period apart (``dt_prev``
     then ``dt`` s, both > 0): the change of its two velocities over the mean period."""
-    return _acceleration(p, p1, p0, float(dt), float(dt_prev))
-
-
-@kernel("f8[::1](f8[:], f8[:], f8[:], f8, f8)")
-def _acceleration(p, p1, p0, dt, dt_prev):
-    """`acceleration` compiled (issue 21: the grapple's, every control period), element
-    by element as numpy's ((p − p1)/dt − (p1 − p0)/dt_prev) / (0.5·(dt + dt_prev))."""
-    h = 0.5 * (dt + dt_prev)
     out = np.empty(3)
+    _acceleration(p, p1, p0, float(dt), float(dt_prev), out)
+    return out
+
+
+@kernel("void(f8[:], f8[:], f8[:], f8, f8, f8[::1])")
+def _acceleration(p, p1, p0, dt, dt_prev, out):
+    """`acceleration` compiled (issue 21: the grapple's, every control period) into
+    ``out`` (3,), element by element as numpy's ((p − p1)/dt − (p1 − p0)/dt_prev) /
+    (0.5·(dt + dt_prev)). It writes into the caller's array because a kernel that
+    returns one pays numba's boxing of it (the work cycle keeps one array for it)."""
+    h = 0.5 * (dt + dt_prev)
     for i in range(3):
         out[i] = ((p[i] - p1[i]) / dt - (p1[i] - p0[i]) / dt_prev) / h
-    return out
 
 
 def within_limits(error: float, q: float, lower: float, upper: float) -> float:
