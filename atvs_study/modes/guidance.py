@@ -61,6 +61,7 @@ from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, CraneJo
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
 from atvs_study.modes.stick_layout import OperatorRef, StickLayout
 from sims.base import Observation, Scene
+from sims.jit import IN_1D, IN_2D, kernel
 
 SPEC = ModeSpec(
     name="guidance",
@@ -164,6 +165,33 @@ def _cap_sticks(g: np.ndarray, cap: float) -> np.ndarray:
     return np.array(rows)
 
 
+@kernel(f"i8[::1]({IN_1D}, {IN_1D}, {IN_2D}, {IN_2D}, f8)")
+def _near_boxes(tip, grapple, lo, hi, limit2):
+    """`Guidance._near_obstacles`'s filter, compiled (issue 21: every period of the
+    mode; its ten numpy calls on (2, m, 3) arrays cost more than the test): each box k
+    (rows of ``lo``/``hi``) and point n (0 the tip, 1 the grapple) whose squared distance
+    to the box is at most ``limit2``, as ``2k + n``, boxes then points in order. The
+    squares are summed as numpy's reduce adds three, from the first; a sum that rounded
+    otherwise could only move a point at the slack's edge, which `box_push` then finds
+    beyond the margin either way."""
+    out = np.empty(2 * lo.shape[0], dtype=np.int64)
+    count = 0
+    for k in range(lo.shape[0]):
+        for n in range(2):
+            p = tip if n == 0 else grapple
+            d2 = 0.0
+            for j in range(3):
+                x = p[j]
+                c = x if x > lo[k, j] or x != x else lo[k, j]  # np.maximum (NaN kept)
+                c = c if c < hi[k, j] or c != c else hi[k, j]  # np.minimum
+                a = x - c
+                d2 = a * a if j == 0 else d2 + a * a
+            if d2 <= limit2:
+                out[count] = 2 * k + n
+                count += 1
+    return out[:count]
+
+
 class Guidance:
     def __init__(
         self,
@@ -248,8 +276,9 @@ class Guidance:
 
     def _limits(self, obs: Observation) -> np.ndarray:
         push: np.ndarray | None = None
-        q = obs.q
-        needed = self._needed
+        # plain floats (numpy's scalars compute the same, at several times the cost)
+        q = obs.q.tolist()
+        needed = None if self._needed is None else self._needed.tolist()
         for i, low_band, high_band, band, speed_limit in self._bands:
             lo_edge, lo_width, hi_edge, hi_width = low_band, band, high_band, band
             if needed is not None:
@@ -293,13 +322,9 @@ class Guidance:
         every box, with a margin of slack far above its rounding (`box_push` then gives
         the exact distance of the few left)."""
         points = (obs.tip, obs.grapple_pos)
-        p = np.array(points, dtype=float)[:, None, :]  # (2, 1, 3)
-        away = p - np.minimum(np.maximum(p, self._box_lo), self._box_hi)  # (2, m, 3)
-        d2 = np.add.reduce(away * away, axis=2)
-        near = d2 <= (self.obstacle_margin * (1.0 + 1e-6)) ** 2
-        if not near.any():
-            return []
-        return [(int(k), points[n]) for k, n in zip(*np.nonzero(near.T), strict=True)]
+        limit2 = (self.obstacle_margin * (1.0 + 1e-6)) ** 2
+        near = _near_boxes(obs.tip, obs.grapple_pos, self._box_lo, self._box_hi, limit2)
+        return [(int(c) >> 1, points[int(c) & 1]) for c in near.tolist()]
 
     def _sticks(
         self, obs: Observation, *, v_tip: np.ndarray | None = None, qd: np.ndarray | None = None
