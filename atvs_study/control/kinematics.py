@@ -395,6 +395,9 @@ class CraneKinematics:
         _, rot = self._pose()
         return rot @ _jacobian(np.asarray(q_tip, dtype=float), self._dims)
 
+    def tip_velocity(self, q_tip: np.ndarray, qd_tip: np.ndarray) -> np.ndarray:
+        return self.jacobian(q_tip) @ qd_tip
+
     def tips(self, q_tips: np.ndarray) -> np.ndarray:
         pos, rot = self._pose()
         return pos + tip_positions(q_tips, self.geometry) @ rot.T

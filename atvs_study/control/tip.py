@@ -35,6 +35,10 @@ class TipKinematics(Protocol):
         """TIP-joint velocities that move the tip at ``v_tip`` (m/s), with limit protection."""
         ...
 
+    def tip_velocity(self, q_tip: np.ndarray, qd_tip: np.ndarray) -> np.ndarray:
+        """(3,) the tip velocity TIP-joint velocities ``qd_tip`` give: ``jacobian(q) @ qd``."""
+        ...
+
     def tips(self, q_tips: np.ndarray) -> np.ndarray:
         """(n, 3) `tip` of each row of ``q_tips`` (n, n_tip), vectorised."""
         ...
@@ -76,6 +80,14 @@ class GantryKinematics:
 
     def jacobian(self, q_tip: np.ndarray) -> np.ndarray:
         return self._jac.copy()
+
+    def tip_velocity(self, q_tip: np.ndarray, qd_tip: np.ndarray) -> np.ndarray:
+        """``jacobian(q) @ qd`` on plain floats (the stick layout's, every period): the
+        Jacobian's entries are 0 and 1, so every product is exact and the sums are too,
+        in any order; numpy's product sums each row from zero (a −0 comes out +0), and a
+        NaN or an infinite speed times 0 is NaN, as here."""
+        x, z = np.asarray(qd_tip, dtype=float).tolist()
+        return np.array([0.0 + x * 1.0 + z * 0.0, 0.0 + x * 0.0 + z * 0.0, 0.0 + x * 0.0 + z * 1.0])
 
     def tips(self, q_tips: np.ndarray) -> np.ndarray:
         q = np.asarray(q_tips, dtype=float)

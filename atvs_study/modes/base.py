@@ -79,7 +79,7 @@ class CraneJoints:
         return qd
 
     def tip_velocity(self, obs: Observation, qd: np.ndarray) -> np.ndarray:
-        return self.kin.jacobian(obs.q[self.tip]) @ np.asarray(qd)[self.tip]
+        return self.kin.tip_velocity(obs.q[self.tip], np.asarray(qd)[self.tip])
 
     def limit(self, qd: np.ndarray) -> np.ndarray:
         return scale_tip(qd, self.tip, self.limits)

@@ -201,7 +201,7 @@ class StickLayout:
             self.limits, self.motion_axes,
         )  # fmt: skip
         if self.control == "joint":
-            v_tip = self.kin.jacobian(q_tip) @ qd[self.tip]  # the sticks' joints, no claws
+            v_tip = self.kin.tip_velocity(q_tip, qd[self.tip])  # the sticks' joints, no claws
         return OperatorRef(qd=out, v_tip=np.asarray(v_tip, dtype=float), deflection=deflection)
 
     # -- inverse: references to sticks -------------------------------------------------
@@ -231,7 +231,7 @@ class StickLayout:
             x[self._on_axis] = qd[self._on] / self._on_scale
         else:
             if v_tip is None:
-                v_tip = self.kin.jacobian(q_tip) @ qd[self.tip]
+                v_tip = self.kin.tip_velocity(q_tip, qd[self.tip])
             x[self._tip_axes] = np.asarray(v_tip, dtype=float) / self.tip_speed
             for i in self.rot[:1]:
                 x[self._tip_rot_axis] = qd[i] / self.limits[i]

@@ -50,3 +50,25 @@ def test_other_joint_counts_broadcast_as_before():
     kin = GantryKinematics(np.array([0]), np.array([0.0]), np.array([1.0]))
     q, v = np.array([1.0]), np.array([0.5, 0.0, -0.25])
     assert _same(kin.joint_velocities(q, v), masks_reference(kin, q, v))
+
+
+def test_tip_velocity_on_floats_is_the_jacobian_product():
+    # every pair of special and random speeds: the same floats (signed zeros included,
+    # NaN where numpy's product gives NaN) as ``jacobian(q) @ qd``
+    kin = GantryKinematics(np.array([0, 1]), np.array([0.0, 0.0]), np.array([9.0, 5.0]))
+    rng = np.random.default_rng(7)
+    special = [0.0, -0.0, 1.0, -2.5, np.inf, -np.inf, np.nan, 5e-324, -1e308]
+    values = special + rng.normal(size=8).tolist()
+    q = np.array([1.0, 2.0])
+    plain = 0
+    for x in values:
+        for z in values:
+            qd = np.array([x, z])
+            with np.errstate(invalid="ignore"):
+                want = kin.jacobian(q) @ qd
+            got = kin.tip_velocity(q, qd)
+            assert _same(got, want), (x, z, got, want)
+            # the variant summed without numpy's leading zero keeps −0 where it gives +0
+            v = np.array([x * 1.0 + z * 0.0, x * 0.0 + z * 0.0, x * 0.0 + z * 1.0])
+            plain += not _same(v, want)
+    assert plain > 0
