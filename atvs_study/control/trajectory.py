@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sims.jit import IN_1D, IN_2D, jitable, kernel
+from sims.jit import IN_1D, IN_2D, dot3, dot_fused, jitable, kernel
 
 
 def arc_lengths(path: np.ndarray) -> np.ndarray:
@@ -81,6 +81,34 @@ def vnorm(v: np.ndarray) -> float:
     """‖v‖ of a float vector, bit for bit as ``np.linalg.norm(v)`` computes it (√(v·v),
     the same dot product) at a fraction of its per-call cost (per-step code on 3-vectors)."""
     return math.sqrt(v.dot(v))
+
+
+def distance(a: np.ndarray, b: np.ndarray) -> float:
+    """``vnorm(a - b)`` of two float 3-vectors, bit for bit, in one compiled call."""
+    return _distance(a, b, dot_fused())
+
+
+def distance_at(path: np.ndarray, s: float, p: np.ndarray, *, cum: np.ndarray) -> float:
+    """``vnorm(point_at(path, s, cum=cum) - p)`` for a 3-D path, bit for bit, in one call."""
+    return _distance_at(path, cum, s, p, dot_fused())
+
+
+# the work cycle's progress measures two distances every period of a leg, the period's
+# tip speed one more every period; numpy's subtraction and dot cost more than the sums
+@kernel(f"f8({IN_1D}, {IN_1D}, b1)")
+def _distance(a, b, fused):
+    """`distance`: the difference, then its norm by numpy's dot as this host adds it
+    (`sims.jit.dot_fused`)."""
+    d0, d1, d2 = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return math.sqrt(dot3(fused, d0, d1, d2, d0, d1, d2))
+
+
+@kernel(f"f8({IN_2D}, {IN_1D}, f8, {IN_1D}, b1)")
+def _distance_at(path, cum, s, p, fused):
+    """`distance_at`: `point_at`'s point (`_point`), then as `_distance`."""
+    q = _point(path, cum, s)
+    d0, d1, d2 = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    return math.sqrt(dot3(fused, d0, d1, d2, d0, d1, d2))
 
 
 @jitable

@@ -78,7 +78,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from atvs_study.control.trajectory import SpeedProfile, point_at, segment_index, vnorm
+from atvs_study.control.trajectory import SpeedProfile, distance, point_at, segment_index, vnorm
 from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, CraneJoints
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
 from atvs_study.modes.stick_layout import OperatorRef
@@ -306,7 +306,7 @@ class Blending:
         end = path[i + 1]
         to_go = float(cum[-1] - leg.s)
         if i == len(path) - 2:
-            to_go = vnorm(end - obs.tip)
+            to_go = distance(end, obs.tip)
         speed = self.profile.speed(leg.s, to_go)
         if leg.timing is not None:  # the path timed to the joints' limits by the task
             speed = (

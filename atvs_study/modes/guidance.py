@@ -56,7 +56,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from atvs_study.control.planner import box_push
-from atvs_study.control.trajectory import closest_point, segment_index, vnorm
+from atvs_study.control.trajectory import closest_point, distance, segment_index, vnorm
 from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, CraneJoints
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
 from atvs_study.modes.stick_layout import OperatorRef, StickLayout
@@ -147,7 +147,7 @@ def next_waypoint(
 ) -> np.ndarray:
     """The end of the segment at progress ``s``, or the following vertex when reached."""
     i = segment_index(path, s, cum=cum) + 1
-    while i < len(path) - 1 and vnorm(path[i] - tip) < reach:
+    while i < len(path) - 1 and distance(path[i], tip) < reach:
         i += 1
     return path[i]
 

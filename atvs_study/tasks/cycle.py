@@ -52,7 +52,14 @@ from atvs_study.control.timing import (
     time_path,
 )
 from atvs_study.control.tip import TipKinematics
-from atvs_study.control.trajectory import _segment, arc_lengths, closest_point, point_at, vnorm
+from atvs_study.control.trajectory import (
+    _segment,
+    arc_lengths,
+    closest_point,
+    distance,
+    distance_at,
+    vnorm,
+)
 from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
 from atvs_study.tasks.base import Leg
@@ -289,7 +296,7 @@ class WorkCycle:
         dt = 0.0 if self._t_prev is None else max(t - self._t_prev, 0.0)
         speed = 0.0
         if self._tip_prev is not None and dt > 0:
-            speed = vnorm(obs.tip - self._tip_prev) / dt
+            speed = distance(obs.tip, self._tip_prev) / dt
         self._t_prev, self._tip_prev = t, obs.tip.copy()
         if self.config.swing_rest:
             self._track_grapple(obs, dt)
@@ -758,7 +765,7 @@ class WorkCycle:
         leg = self._leg
         assert leg is not None
         path, cum = leg.path, leg.cum
-        e = vnorm(point_at(path, leg.s, cum=cum) - obs.tip)
+        e = distance_at(path, leg.s, obs.tip, cum=cum)
         w = 1.0 + e
         _, closest = closest_point(
             path, obs.tip, s_min=leg.s - w, s_max=leg.s + w, cum=cum, segs=leg.segments
@@ -817,7 +824,7 @@ class WorkCycle:
             or leg.command <= cfg.stall_speed
             or (cfg.tip_rest and speed <= cfg.stall_speed)
         )
-        arrived = at_rest and vnorm(obs.tip - leg.target) <= cfg.arrive_tol
+        arrived = at_rest and distance(obs.tip, leg.target) <= cfg.arrive_tol
         stalled = cfg.stall_arrives and leg.stalled_for >= cfg.stall_time
         # an automated grab closes the claws only once they are open again (a retry
         # after a missed grab starts with them closed)
