@@ -78,12 +78,19 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from atvs_study.control.trajectory import SpeedProfile, distance, point_at, segment_index, vnorm
+from atvs_study.control.trajectory import (
+    SpeedProfile,
+    _max2,
+    _min2,
+    _point,
+    _profile_speed,
+    _segment,
+)
 from atvs_study.modes.base import AUTOMATION, COMMON, Automation, Blend, CraneJoints
 from atvs_study.modes.params import ModeSpec, ParamSpec, ParamValue
 from atvs_study.modes.stick_layout import OperatorRef
 from sims.base import Observation
-from sims.jit import jitable, kernel
+from sims.jit import IN_1D, IN_2D, dot3, dot_fused, jitable, kernel
 
 SPEC = ModeSpec(
     name="blending",
@@ -298,61 +305,105 @@ class Blending:
 
     def _automation(self, obs: Observation, auto: Automation) -> np.ndarray:
         """Head for the end of the current segment; slow down toward the end of the leg
-        (at the leg's timed speed, `Leg.speed`, when the task timed its path)."""
+        (at the leg's timed speed, `Leg.speed`, when the task timed its path). The
+        direction, the speed and blend_version 2/3's offset to take back are one kernel
+        (`_direction`); what it did with the offset's bookkeeping comes back as a code."""
         leg = auto.leg
         assert leg is not None
-        path, cum = leg.path, leg.cum
-        i = segment_index(path, leg.s, cum=cum)
-        end = path[i + 1]
-        to_go = float(cum[-1] - leg.s)
-        if i == len(path) - 2:
-            to_go = distance(end, obs.tip)
-        speed = self.profile.speed(leg.s, to_go)
-        if leg.timing is not None:  # the path timed to the joints' limits by the task
-            speed = (
-                min(leg.command, to_go / self.profile.settle) if i == len(path) - 2 else leg.command
-            )
-        # Aim a corner's worth ahead along the path, so the direction turns over the
-        # corner instead of jumping at the way point (a jump in the tip velocity is a
-        # step in every joint's reference); ROUNDING seconds of travel at this speed.
-        ahead = point_at(path, leg.s + max(CORNER_MIN, ROUNDING * speed), cum=cum)
-        if self.feedback:
-            d = ahead - obs.tip
-        else:
-            d = ahead - point_at(path, leg.s, cum=cum)  # blind to where the operator put it
-            if self.rejoins:
-                d = self._rejoin(d, path, i, obs.tip, speed * auto.dt)
-            if i == len(path) - 2 and float((end - obs.tip).dot(end - path[i])) <= 0:
-                d = np.zeros(3)  # past the end of the last segment: stop
-        n = vnorm(d)
-        v = d / n * speed if n > 1e-9 else np.zeros(3)
+        path = leg.path
+        p = self.profile
+        v = np.empty(3)
+        i, kept = _direction(
+            path, leg.cum, leg.s, obs.tip, leg.command, leg.timing is not None,
+            p.cruise, p.accel, p.decel, p.start_fraction, p.settle,
+            self.feedback, self.rejoins, self.every_segment, auto.dt,
+            self._offset_path is not path, self._offset_segment,
+            self._steer, self._offset, self._u_last, v, dot_fused(),
+        )  # fmt: skip
+        if kept == _OFFSET_DROPPED:
+            self._offset_path = None
+        elif kept == _OFFSET_KEPT:
+            self._offset_path, self._offset_segment = path, i
         self._v_auto = v
         return self.machine.ik(obs, v)
 
-    def _rejoin(
-        self, d: np.ndarray, path: np.ndarray, i: int, tip: np.ndarray, step: float
-    ) -> np.ndarray:
-        """blend_version 2: on the last segment of ``path``, the chord ``d`` less the
-        offset still to take back; the offset is read from the tip once, as the progress
-        comes onto the segment (a new path: a new leg or a re-plan). From version 3 on
-        segment ``i`` of every one, read as the progress comes onto it; and what is
-        steered out moves toward the offset by at most ``step`` (the travel of one
-        period) per period, so the direction turns onto a new reading no faster than
-        the rounding turns it at a corner: an offset the operator's push left, read at
-        the first change after the hand-back, would otherwise be a step in every
-        joint's reference."""
-        if i != len(path) - 2 and not self.every_segment:
-            self._offset_path = None
-            return d
-        u = path[i + 1] - path[i]
-        u = u / vnorm(u)
-        self._u_last = u
-        if self._offset_path is not path or self._offset_segment != i:
-            if self._offset_path is not path:
-                self._steer = np.zeros(3)
-            self._offset_path, self._offset_segment = path, i
-            self._offset = across(tip - path[i], u)
-        if not self.every_segment:
-            return rejoin(d, across(self._offset, u))
-        self._steer = _steered(self._steer, self._offset, u, float(step))
-        return rejoin(d, self._steer)
+
+# `_direction`'s word on the rejoined offset: not looked at (feedback, or version 1), let
+# go (version 2 off the last segment), or kept for the segment it returns
+_OFFSET_UNTOUCHED, _OFFSET_DROPPED, _OFFSET_KEPT = 0, 1, 2
+
+
+@jitable
+def _quotient(a, b):
+    """``a / b`` as numpy divides (IEEE: ±inf or NaN by zero) where a kernel, as Python,
+    would raise."""
+    if b != 0.0:
+        return a / b
+    if a == 0.0 or a != a or b != b:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+# the blended leg's automation direction every period of blending (issue 21): two
+# `point_at`s, three norms and the rejoin's steering were ~20 numpy calls
+@kernel(
+    f"Tuple((i8, i8))({IN_2D}, {IN_1D}, f8, {IN_1D}, f8, b1, f8, f8, f8, f8, f8, b1, b1, b1,"
+    " f8, b1, i8, f8[::1], f8[::1], f8[::1], f8[::1], b1)"
+)
+def _direction(
+    path, cum, s, tip, command, timed, cruise, accel, decel, start_fraction, settle,
+    feedback, rejoins, every_segment, dt, new_path, offset_segment, steer, offset, u_last,
+    v, fused,
+):  # fmt: skip
+    """`Blending._automation`'s tip velocity into ``v`` and its rejoin state (``steer``,
+    ``offset``, ``u_last``, written in place; ``new_path``: the offset was read on
+    another path, ``offset_segment`` the segment it was read on), in the operations of
+    the numpy and Python it replaced: the segment as `segment_index`, the distances and
+    the end test by numpy's dot as this host adds it (``fused``, `sims.jit.dot_fused`),
+    the profile as `SpeedProfile.speed`, Python's min/max, numpy's elementwise division.
+    Returns (segment, what became of the offset: `_OFFSET_*`)."""
+    last = path.shape[0] - 2
+    i = _segment(cum, s)
+    e0, e1, e2 = path[i + 1, 0], path[i + 1, 1], path[i + 1, 2]
+    to_go = cum[cum.shape[0] - 1] - s
+    if i == last:
+        d0, d1, d2 = e0 - tip[0], e1 - tip[1], e2 - tip[2]
+        to_go = math.sqrt(dot3(fused, d0, d1, d2, d0, d1, d2))
+    if timed:  # the path timed to the joints' limits by the task
+        speed = _min2(command, to_go / settle) if i == last else command
+    else:
+        speed = _profile_speed(cruise, accel, decel, start_fraction, settle, s, to_go, 1.0)
+    ahead = _point(path, cum, s + _max2(CORNER_MIN, ROUNDING * speed))
+    kept = _OFFSET_UNTOUCHED
+    if feedback:
+        d = ahead - tip
+    else:
+        d = ahead - _point(path, cum, s)  # blind to where the operator put it
+        if rejoins:
+            if i != last and not every_segment:
+                kept = _OFFSET_DROPPED
+            else:
+                u = path[i + 1] - path[i]
+                n = math.sqrt(dot3(fused, u[0], u[1], u[2], u[0], u[1], u[2]))
+                for k in range(3):
+                    u_last[k] = _quotient(u[k], n)
+                if new_path or offset_segment != i:
+                    if new_path:
+                        steer[:] = 0.0
+                    off = across(tip - path[i], u_last)
+                    offset[:] = off
+                kept = _OFFSET_KEPT
+                if not every_segment:
+                    d = d - across(offset, u_last)
+                else:
+                    steer[:] = toward(across(steer, u_last), across(offset, u_last), speed * dt)
+                    d = d - steer
+        if i == last:
+            a0, a1, a2 = e0 - tip[0], e1 - tip[1], e2 - tip[2]
+            b0, b1, b2 = e0 - path[i, 0], e1 - path[i, 1], e2 - path[i, 2]
+            if dot3(fused, a0, a1, a2, b0, b1, b2) <= 0:
+                d = np.zeros(3)  # past the end of the last segment: stop
+    n = math.sqrt(dot3(fused, d[0], d[1], d[2], d[0], d[1], d[2]))
+    for k in range(3):
+        v[k] = d[k] / n * speed if n > 1e-9 else 0.0
+    return i, kept
