@@ -62,12 +62,11 @@ from atvs_study.control.trajectory import (
 )
 from atvs_study.delivery import TargetBox, placed
 from atvs_study.goal import TaskGoal
+from atvs_study.tasks import grapple
 from atvs_study.tasks.base import Leg
 from atvs_study.tasks.grapple import (
-    _acceleration,
     _rotate,
     axis_error,
-    fit_error,
     rotate,
     within_limits,
 )
@@ -76,6 +75,7 @@ from sims.base import JointRole, Observation, Scene, SystemSpec
 from sims.jit import IN_1D, IN_2D, dot2, dot3, dot_fused, jitable, kernel
 
 LEGS = ("to_pick", "to_place")
+_ROTATING = (*LEGS, "grab")  # the states in which the rotator turns the grapple to fit
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -218,12 +218,21 @@ class WorkCycle:
             ),
         )
         self.frame = spec.grapple
-        self._grip_axis = np.array(self.frame.grip_axis, dtype=float)  # for the kernels
+        # the machine's axes as the kernels take them (`grapple.fit_error`'s arrays)
+        self._grip_axis = np.array(self.frame.grip_axis, dtype=float)
+        self._log_axis = np.array(self.frame.log_axis, dtype=float)
+        self._rotator_axis = np.array(self.frame.rotator_axis, dtype=float)
         slew = scene.slew
         self._slew_joint = (
             spec.index(slew.joint) if slew is not None and slew.joint in spec.joint_names else None
         )
         self._rot = spec.indices(JointRole.ROTATOR)
+        # the rotator's speed limit as the task uses it
+        self._rotator_limit = (
+            self.config.rotator_speed * spec.joints[int(self._rot[0])].speed_limit
+            if self._rot.size
+            else 0.0
+        )
         self._claw = spec.indices(JointRole.CLAW)
         self._state = "idle"
         self._resume_to = ""
@@ -351,11 +360,11 @@ class WorkCycle:
     def automation_extra(self, obs: Observation) -> np.ndarray:
         qd = np.zeros(len(self.spec.joints))
         state = self._state
-        if state in (*LEGS, "grab") and self._rot.size:
+        if state in _ROTATING and self._rot.size:
             err = self._rotator_error(obs)
             if err is not None:
                 i = int(self._rot[0])
-                limit = self.config.rotator_speed * self.spec.joints[i].speed_limit
+                limit = self._rotator_limit
                 cmd = self.config.rotator_gain * err
                 ff = self._yaw_feedforward(obs)
                 if ff != 0.0:  # (only then: versions before 6 compute as they did)
@@ -424,7 +433,9 @@ class WorkCycle:
         rotator and the slew turn it (`_swing_damping`)."""
         hist = self._grapple_prev
         if len(hist) == 2 and dt > 0 and self._dt_prev > 0:
-            _acceleration(obs.grapple_pos, hist[1], hist[0], dt, self._dt_prev, self._grapple_acc)
+            grapple._acceleration(
+                obs.grapple_pos, hist[1], hist[0], dt, self._dt_prev, self._grapple_acc
+            )
         self._grapple_prev = [*hist[-1:], obs.grapple_pos.copy()]
         self._dt_prev = dt
         if self._state != "to_place" or not obs.held or len(hist) < 2:
@@ -461,7 +472,9 @@ class WorkCycle:
         i = int(self._rot[0])
         j = self.spec.joints[i]
         quat, along = self._current_body(obs)
-        err = fit_error(obs.grapple_quat, self.frame.rotator_axis, quat, along, desired)
+        # `fit_error`'s kernel with the axes made once (it makes them from tuples)
+        # (the module's name: the compiled kernel once loaded, not its stand-in)
+        err = grapple._fit_error(obs.grapple_quat, self._rotator_axis, quat, along, desired)
         return within_limits(err, obs.q[i], j.lower, j.upper)
 
     def replan(
@@ -962,12 +975,12 @@ class WorkCycle:
     def _current_axis(self, obs: Observation) -> np.ndarray:
         return rotate(*self._current_body(obs))
 
-    def _current_body(self, obs: Observation) -> tuple[np.ndarray, tuple[float, ...]]:
+    def _current_body(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """The orientation and own axis of what the rotator lines up (`_current_axis`):
         the held log's while it is carried to its place, else the grapple's grip."""
         if obs.held and self._state == "to_place":
-            return obs.log_quat[obs.held[0]], self.frame.log_axis
-        return obs.grapple_quat, self.frame.grip_axis
+            return obs.log_quat[obs.held[0]], self._log_axis
+        return obs.grapple_quat, self._grip_axis
 
 
 _ORDER = {"up": 0, "move": 1, "down": 2}
