@@ -242,16 +242,15 @@ def dot_fused() -> bool:
     """Whether numpy's dot of small float64 vectors fuses each product into its running sum
     on this host (True) or adds the rounded products in order (False). The probe's second
     product, (1 + 2⁻²⁷)², is 1 + 2⁻²⁶ + 2⁻⁵⁴: rounded before it is added to −1 the 2⁻⁵⁴
-    is lost, fused it is kept. A numpy that does neither raises (the kernels that take
-    the answer would not reproduce it)."""
+    is lost, fused it is kept. A BLAS that adds in yet another order answers False (in
+    order), and the kernels then differ from numpy there in the last bit of some sums,
+    which `tests/sims/test_jit_dot.py` reports; no host seen so far does."""
     if not _fused:
         import numpy as np
 
         x = 1.0 + 2.0**-27
         got = float(np.array([-1.0, x, 0.0]) @ np.array([1.0, x, 0.0]))
-        if got not in (2.0**-26, 2.0**-26 + 2.0**-54):
-            raise RuntimeError(f"numpy's dot adds neither in order nor fused here ({got!r})")
-        _fused.append(got != 2.0**-26)
+        _fused.append(got == 2.0**-26 + 2.0**-54)
     return _fused[0]
 
 
