@@ -37,6 +37,7 @@ Python call per function and substep.
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 from collections.abc import Callable
@@ -52,6 +53,8 @@ __all__ = [
     "dot2",
     "dot3",
     "dot_fused",
+    "einsum_row3",
+    "einsum_rows_known",
     "jitable",
     "kernel",
     "load",
@@ -271,3 +274,30 @@ def dot3(fused, a0, a1, a2, b0, b1, b2):
     """numpy's dot of (a0, a1, a2) and (b0, b1, b2) on this host (`dot_fused`), from zero."""
     acc = _add_product(fused, _add_product(fused, 0.0, a0, b0), a1, b1)
     return _add_product(fused, acc, a2, b2)
+
+
+# numpy's einsum("ij,ij->i") over three columns (a row's dot product, `closest_point`'s
+# feet) adds each row's rounded products as a SIMD reduction does: the first and the
+# third, then the second, onto the zero the output starts from, at numpy's AVX-512 and
+# AVX2 levels alike. `einsum_rows_known` checks it once a process; where it does not hold,
+# the caller keeps numpy's einsum.
+_einsum_known: list[bool] = []
+
+
+def einsum_rows_known() -> bool:
+    """Whether numpy's einsum("ij,ij->i") of three columns adds as `einsum_row3` here. The
+    probe's row, (1, 2⁻⁵³, −1): in order 1 + 2⁻⁵³ rounds to 1 and the sum is 0; the first
+    and third first leave 2⁻⁵³; and a row of −0 products must come out +0."""
+    if not _einsum_known:
+        import numpy as np
+
+        a = np.array([[1.0, 2.0**-53, -1.0], [-0.0, -0.0, -0.0]])
+        got = np.einsum("ij,ij->i", a, np.ones((2, 3))).tolist()
+        _einsum_known.append(got[0] == 2.0**-53 and math.copysign(1.0, got[1]) == 1.0)
+    return _einsum_known[0]
+
+
+@jitable
+def einsum_row3(a0, a1, a2, b0, b1, b2):
+    """One row of numpy's einsum("ij,ij->i") of three columns (`einsum_rows_known`)."""
+    return 0.0 + ((a0 * b0 + a2 * b2) + a1 * b1)

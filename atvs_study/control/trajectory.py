@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sims.jit import IN_1D, IN_2D, dot3, dot_fused, jitable, kernel
+from sims.jit import IN_1D, IN_2D, dot3, dot_fused, einsum_row3, einsum_rows_known, jitable, kernel
 
 
 def arc_lengths(path: np.ndarray) -> np.ndarray:
@@ -233,9 +233,25 @@ class Segments:
         last = self._last[0]
         if last is not None and last[0] == key:
             return last[1]
-        along = np.einsum("ij,ij->i", p - self.a, self.d)
+        if einsum_rows_known():  # the einsum's own sums, compiled (`_feet`)
+            along = _feet(self.table, p)
+        else:
+            along = np.einsum("ij,ij->i", p - self.a, self.d)
         self._last[0] = (key, along)
         return along
+
+
+@kernel(f"f8[::1](f8[:, ::1], {IN_1D})")
+def _feet(table, p):
+    """`Segments.feet` compiled (issue 21: once a control period of every automated leg,
+    where the einsum's call cost more than its sums): (p − a)·d of each segment, a and d
+    read from ``table``, the products summed as numpy's einsum sums a row of three here
+    (`sims.jit.einsum_row3`)."""
+    out = np.empty(table.shape[0])
+    for i in range(table.shape[0]):
+        q0, q1, q2 = p[0] - table[i, 0], p[1] - table[i, 1], p[2] - table[i, 2]
+        out[i] = einsum_row3(q0, q1, q2, table[i, 3], table[i, 4], table[i, 5])
+    return out
 
 
 def segments(path: np.ndarray, cum: np.ndarray | None = None) -> Segments:

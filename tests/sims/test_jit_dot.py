@@ -87,3 +87,36 @@ def test_the_probe_tells_the_rules_apart() -> None:
     assert _exact(a, b, False) == 2.0**-26
     assert _exact(a, b, True) == 2.0**-26 + 2.0**-54
     assert jit.dot_fused() == (float(a @ b) != 2.0**-26)
+
+
+@kernel("f8[::1](f8[:, ::1], f8[:, ::1])")
+def _rows(a, b):
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        out[i] = jit.einsum_row3(a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2])
+    return out
+
+
+def test_einsum_rows_are_added_first_and_third_then_second() -> None:
+    """numpy's einsum("ij,ij->i") of three columns, row by row, against `einsum_row3` on
+    random rows at any scale and rows of ±0, ±inf and NaN; the in-order sum (the rounding
+    variant) differs on many."""
+    jit.load()
+    assert jit.einsum_rows_known()
+    rng = np.random.default_rng(79)
+    in_order = 0
+    for case in range(3000):
+        k = int(rng.integers(0, 40))
+        a = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-6, 6, size=(k, 3))
+        b = rng.normal(size=(k, 3))
+        if case % 4 == 0:
+            a = rng.choice([0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan], size=(k, 3))
+        with np.errstate(all="ignore"):
+            want = np.einsum("ij,ij->i", a, b)
+            got = _rows(a, b)
+            p = a * b
+            plain = (0.0 + p[:, 0] + p[:, 1]) + p[:, 2]
+        for w, g, q in zip(want.tolist(), got.tolist(), plain.tolist(), strict=True):
+            assert _bits(g) == _bits(w), (case, g, w)
+            in_order += _bits(q) != _bits(w)
+    assert in_order > 1000

@@ -57,3 +57,21 @@ def test_distance_at_is_vnorm_from_point_at() -> None:
         with np.errstate(invalid="ignore"):
             want = vnorm(point_at(path, s, cum=cum) - p)
         assert _bits(distance_at(path, s, p, cum=cum)) == _bits(want), case
+
+
+def test_compiled_feet_are_the_einsum() -> None:
+    """`Segments.feet` through `_feet` against the einsum it replaced, on random paths and
+    points (±0, NaN and inf among them)."""
+    jit.load()
+    assert jit.einsum_rows_known()
+    rng = np.random.default_rng(517)
+    for case in range(4000):
+        k = int(rng.integers(1, 40))
+        path = np.cumsum(rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 2), axis=0)
+        segs = trajectory.segments(path)
+        p = _vector(rng)
+        with np.errstate(all="ignore"):
+            want = np.einsum("ij,ij->i", p - segs.a, segs.d)
+            got = segs.feet(p)
+        assert [_bits(x) for x in got.tolist()] == [_bits(x) for x in want.tolist()], case
+        assert segs.feet(p.copy()) is got  # the same point's answer, kept
