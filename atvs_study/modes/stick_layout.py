@@ -42,7 +42,7 @@ from atvs_study.control.tip import TipKinematics
 from atvs_study.operators.base import AXES, BUTTONS, N_AXES, N_BUTTONS, OperatorInput
 from atvs_study.operators.sticks import coordinated_tip_speed
 from sims.base import JointRole, Observation, SystemSpec
-from sims.jit import kernel
+from sims.jit import jitable, kernel
 
 # Boom-tip layout: world x, y, z velocity from these axes; rotator from ROT_AXIS.
 TIP_AXES: tuple[str, str, str] = ("right_x", "left_y", "right_y")
@@ -63,6 +63,16 @@ class OperatorRef:
     deflection: float  # 0..1, the largest motion-axis deflection after the dead-band
 
 
+@jitable
+def _dead(x, db):
+    """One axis of `_deadband`."""
+    m = (abs(x) - db) / (1.0 - db)
+    m = m if m > 0.0 or m != m else 0.0  # np.maximum(m, 0.0); |a| − db is never −0
+    m = m if m < 1.0 or m != m else 1.0  # np.minimum(m, 1.0)
+    sign = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))  # np.sign
+    return sign * m
+
+
 @kernel("f8[::1](f8[:], f8)")
 def _deadband(a, db):
     """Each axis with the dead-band ``db`` taken out and rescaled to 0..1, its sign
@@ -70,24 +80,24 @@ def _deadband(a, db):
     period) in numpy's operations, NaN kept as np.maximum/np.minimum keep it."""
     out = np.empty(a.size)
     for i in range(a.size):
-        x = a[i]
-        m = (abs(x) - db) / (1.0 - db)
-        m = m if m > 0.0 or m != m else 0.0  # np.maximum(m, 0.0); |a| − db is never −0
-        m = m if m < 1.0 or m != m else 1.0  # np.minimum(m, 1.0)
-        sign = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))  # np.sign
-        out[i] = sign * m
+        out[i] = _dead(a[i], db)
     return out
 
 
-# (a, qd, on, on_axis, on_sign, on_limit, claw, direction, limits, motion_axes)
-@kernel("Tuple((f8[::1], f8))(f8[::1], f8[::1], i8[::1], i8[::1], f8[::1], f8[::1], i8[::1], f8, f8[::1], i8[::1])")  # fmt: skip # noqa: E501
-def _joint_refs(a, qd, on, on_axis, on_sign, on_limit, claw, direction, limits, motion_axes):
+# (axes, db, qd, on, on_axis, on_sign, on_limit, claw, direction, limits, motion_axes)
+@kernel("Tuple((f8[::1], f8))(f8[::1], f8, f8[::1], i8[::1], i8[::1], f8[::1], f8[::1], i8[::1], f8, f8[::1], i8[::1])")  # fmt: skip # noqa: E501
+def _joint_refs(axes, db, qd, on, on_axis, on_sign, on_limit, claw, direction, limits, motion_axes):  # fmt: skip # noqa: E501
     """`StickLayout.refs` past the tip layout's IK, compiled (issue 21: every control
-    period): each joint ``on`` a stick into ``qd`` at its axis's dead-banded deflection
-    × sign × speed limit (the joint layout; none in the tip layout), and returned: those
+    period): the raw ``axes`` dead-banded by ``db`` (`_deadband`'s, in the kernel: the
+    joint layout needs them nowhere else), each joint ``on`` a stick into ``qd`` at its
+    axis's dead-banded deflection × sign × speed limit (the joint layout; none in the
+    tip layout), and returned: those
     references plus the claws' (``direction`` × their speed limits, added to every joint
     as numpy's ``qd + claws`` adds, so a −0 comes out +0), and the largest |deflection|
     over the motion axes, 0 at least (a NaN kept, as numpy's max keeps it)."""
+    a = np.empty(axes.size)
+    for i in range(axes.size):
+        a[i] = _dead(axes[i], db)
     for k in range(on.size):
         qd[on[k]] = a[on_axis[k]] * on_sign[k] * on_limit[k]
     claws = np.zeros(qd.size)
@@ -182,7 +192,7 @@ class StickLayout:
 
     # -- forward: sticks to references -------------------------------------------------
     def refs(self, inp: OperatorInput, obs: Observation) -> OperatorRef:
-        a = _deadband(np.asarray(inp.axes, dtype=float), self.deadband)
+        axes = np.ascontiguousarray(inp.axes, dtype=float)
         qd = np.zeros(len(self.spec.joints))
         q_tip = obs.q[self.tip]
         buttons = inp.buttons
@@ -191,14 +201,15 @@ class StickLayout:
             on = self._on  # each its axis's joint: `_joint_refs` places them
         else:
             on = self._off
+            a = _deadband(axes, self.deadband)  # (`_joint_refs` dead-bands them again)
             v_tip = a[self._tip_axes] * self.tip_speed
             qd[self.tip] = self.kin.joint_velocities(q_tip, v_tip)
             qd = scale_tip(qd, self.tip, self.limits)
             for i in self.rot[:1]:
                 qd[i] = a[self._tip_rot_axis] * self.limits[i]
         out, deflection = _joint_refs(
-            a, qd, on, self._on_axis, self._on_sign, self._on_limit, self.claw, claw,
-            self.limits, self.motion_axes,
+            axes, self.deadband, qd, on, self._on_axis, self._on_sign, self._on_limit,
+            self.claw, claw, self.limits, self.motion_axes,
         )  # fmt: skip
         if self.control == "joint":
             v_tip = self.kin.tip_velocity(q_tip, qd[self.tip])  # the sticks' joints, no claws
