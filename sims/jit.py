@@ -45,6 +45,7 @@ load a half-written kernel; sharing only keeps them from compiling the same one 
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -62,6 +63,11 @@ __all__ = [
     "IN_2D",
     "SharedCompile",
     "c_function",
+    "dot2",
+    "dot3",
+    "dot_fused",
+    "einsum_row3",
+    "einsum_rows_known",
     "jitable",
     "kernel",
     "load",
@@ -147,8 +153,10 @@ class _CFunction:
         from numba.core import sigutils
 
         # the library is the one Python loaded already (same path): its symbols are
-        # made global, no second copy of the engine's state is made
-        binding.load_library_permanently(self.library)
+        # made global, no second copy of the engine's state is made; none for an LLVM
+        # intrinsic (``llvm.*``), which LLVM itself provides
+        if self.library:
+            binding.load_library_permanently(self.library)
         args, ret = sigutils.normalize_signature(self.signature)
         declared = types.ExternalFunction(self.symbol, ret(*args))
         module = vars(sys.modules[self.module])
@@ -317,3 +325,78 @@ def _type_objmode() -> None:
     from numba.extending import typeof_impl
 
     typeof_impl.register(_ObjMode)(lambda val, c: types.ContextManager(val))
+
+
+# -- numpy's small dot products, as this host's numpy adds them ---------------------------
+# A kernel that replaces ``a @ b`` or ``v.dot(v)`` on 2- or 3-vectors must add the products
+# as numpy's BLAS does here, and that differs between CPUs: OpenBLAS's Haswell kernels (an
+# AVX2 host, and the test suite's pin) add each rounded product to a running sum from
+# zero, its SkylakeX kernels (AVX-512) fuse each product into the running sum, one
+# rounding per term (an FMA chain from zero). `dot_fused` asks numpy which, once a
+# process; the kernels take the answer as an argument (so their cache holds on both) and
+# add by `dot2`/`dot3`. Only kernels may call those: the fused multiply-add is LLVM's.
+_fma = c_function(__name__, "llvm.fma.f64", "f8(f8, f8, f8)", "")
+
+_fused: list[bool] = []
+
+
+def dot_fused() -> bool:
+    """Whether numpy's dot of small float64 vectors fuses each product into its running sum
+    on this host (True) or adds the rounded products in order (False). The probe's second
+    product, (1 + 2⁻²⁷)², is 1 + 2⁻²⁶ + 2⁻⁵⁴: rounded before it is added to −1 the 2⁻⁵⁴
+    is lost, fused it is kept. A BLAS that adds in yet another order answers False (in
+    order), and the kernels then differ from numpy there in the last bit of some sums,
+    which `tests/sims/test_jit_dot.py` reports; no host seen so far does."""
+    if not _fused:
+        import numpy as np
+
+        x = 1.0 + 2.0**-27
+        got = float(np.array([-1.0, x, 0.0]) @ np.array([1.0, x, 0.0]))
+        _fused.append(got == 2.0**-26 + 2.0**-54)
+    return _fused[0]
+
+
+@jitable
+def _add_product(fused, acc, a, b):
+    """``acc + a·b`` as numpy's dot adds one term (`dot_fused`)."""
+    return _fma(a, b, acc) if fused else acc + a * b
+
+
+@jitable
+def dot2(fused, a0, a1, b0, b1):
+    """numpy's dot of (a0, a1) and (b0, b1) on this host (`dot_fused`), from zero."""
+    return _add_product(fused, _add_product(fused, 0.0, a0, b0), a1, b1)
+
+
+@jitable
+def dot3(fused, a0, a1, a2, b0, b1, b2):
+    """numpy's dot of (a0, a1, a2) and (b0, b1, b2) on this host (`dot_fused`), from zero."""
+    acc = _add_product(fused, _add_product(fused, 0.0, a0, b0), a1, b1)
+    return _add_product(fused, acc, a2, b2)
+
+
+# numpy's einsum("ij,ij->i") over three columns (a row's dot product, `closest_point`'s
+# feet) adds each row's rounded products as a SIMD reduction does: the first and the
+# third, then the second, onto the zero the output starts from, at numpy's AVX-512 and
+# AVX2 levels alike. `einsum_rows_known` checks it once a process; where it does not hold,
+# the caller keeps numpy's einsum.
+_einsum_known: list[bool] = []
+
+
+def einsum_rows_known() -> bool:
+    """Whether numpy's einsum("ij,ij->i") of three columns adds as `einsum_row3` here. The
+    probe's row, (1, 2⁻⁵³, −1): in order 1 + 2⁻⁵³ rounds to 1 and the sum is 0; the first
+    and third first leave 2⁻⁵³; and a row of −0 products must come out +0."""
+    if not _einsum_known:
+        import numpy as np
+
+        a = np.array([[1.0, 2.0**-53, -1.0], [-0.0, -0.0, -0.0]])
+        got = np.einsum("ij,ij->i", a, np.ones((2, 3))).tolist()
+        _einsum_known.append(got[0] == 2.0**-53 and math.copysign(1.0, got[1]) == 1.0)
+    return _einsum_known[0]
+
+
+@jitable
+def einsum_row3(a0, a1, a2, b0, b1, b2):
+    """One row of numpy's einsum("ij,ij->i") of three columns (`einsum_rows_known`)."""
+    return 0.0 + ((a0 * b0 + a2 * b2) + a1 * b1)
