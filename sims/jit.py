@@ -198,6 +198,12 @@ def _prepare() -> None:
     global _prepared
     if _prepared:
         return
+    import numba
+
+    from sims import jit_cache
+
+    if not numba.config.CACHE_LOCATOR_CLASSES:  # a user's own choice of locators stays
+        numba.config.CACHE_LOCATOR_CLASSES = jit_cache.LOCATORS  # stale callees detected
     _type_objmode()
     for f in _c_functions:  # before the kernels that call them
         f.bind()
