@@ -30,6 +30,7 @@ from numba.core.caching import (
 )
 
 SIMS = Path(__file__).resolve().parent
+JIT = SIMS / "jit.py"  # its own jitables (numpy's small dots) are compiled into kernels
 
 # The ways a module reaches the kernels' helpers (``from sims import jit``, ``from
 # sims.jit import kernel``, ``sims.jit.load()``): a file that mentions neither cannot
@@ -37,10 +38,13 @@ SIMS = Path(__file__).resolve().parent
 _USES_JIT = (b"sims.jit", b"from sims import jit")
 
 
-def top_package(source: Path) -> Path:
-    """The folder of the top-level package ``source`` belongs to (its own folder for a
-    module outside any package)."""
+def top_package(source: Path) -> Path | None:
+    """The folder of the top-level package ``source`` belongs to (None for a module
+    outside any package, whose callees numba's own stamp of the file covers as far as
+    they are in it)."""
     folder = source.resolve().parent
+    if not (folder / "__init__.py").exists():
+        return None
     while (folder.parent / "__init__.py").exists():
         folder = folder.parent
     return folder
@@ -48,12 +52,12 @@ def top_package(source: Path) -> Path:
 
 @cache
 def package_stamp(folder: Path) -> str:
-    """A digest of the files under ``folder`` that use `sims.jit`: their paths and
-    bytes, in path order."""
+    """A digest of the files under ``folder`` that use `sims.jit` (and of `sims.jit`
+    itself): their paths and bytes, in path order."""
     digest = hashlib.sha256()
     for path in sorted(folder.rglob("*.py")):
         text = path.read_bytes()
-        if any(use in text for use in _USES_JIT):
+        if path == JIT or any(use in text for use in _USES_JIT):
             digest.update(path.relative_to(folder).as_posix().encode() + b"\0")
             digest.update(hashlib.sha256(text).digest())
     return digest.hexdigest()
@@ -62,7 +66,7 @@ def package_stamp(folder: Path) -> str:
 def callee_stamp(source: str) -> tuple[str, ...]:
     """What a kernel in ``source`` can compile in besides its own module: the kernel's
     top-level package and ``sims``, each as `package_stamp`."""
-    folders = sorted({top_package(Path(source)), SIMS})
+    folders = sorted({top_package(Path(source)) or SIMS, SIMS})
     return tuple(package_stamp(f) for f in folders)
 
 
