@@ -574,22 +574,15 @@ def cli_dry_run(args: argparse.Namespace) -> int:
         rerun=getattr(args, "rerun", False),
         cluster=cluster_from_args(args),
     )
-    seconds = summaries[0].seconds
+    seconds = summaries[0].seconds  # the whole batch's, the same in each
     ran = sum(s.ran for s in summaries)
     rate = ran / seconds * 60 if seconds > 0 else float("nan")
     for summary in summaries:
         print(
             f"dry run: {len(summary.participants)} simulated participants, "
-            f"{summary.done}/{summary.trials} trials done; {ran} run now in "
-            f"{seconds:.1f} s ({rate:.0f} trials/min) → {summary.out}"
-            if len(summaries) == 1
-            else f"dry run: {len(summary.participants)} simulated participants, "
-            f"{summary.done}/{summary.trials} trials done; {summary.ran} run now "
-            f"→ {summary.out}"
+            f"{summary.done}/{summary.trials} trials done; {summary.ran} run now → {summary.out}"
         )
         print_summary(summary.out, jobs=args.jobs)  # jobs checked by `dry_run_studies`
-    if len(summaries) > 1:
-        print(f"dry run: {ran} trials of {len(summaries)} studies run in {seconds:.1f} s "
-              f"({rate:.0f} trials/min)")  # fmt: skip
+    print(f"dry run: {ran} trials run in {seconds:.1f} s ({rate:.0f} trials/min)")
     complete = all(s.done == s.trials for s in summaries)
     return 0 if complete else 1

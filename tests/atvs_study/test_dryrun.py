@@ -275,7 +275,7 @@ def test_two_studies_in_one_pool_give_each_the_data_of_its_own_dry_run(reference
     out = capsys.readouterr().out
     assert out.count(f"{PARTICIPANTS * TRIALS}/{PARTICIPANTS * TRIALS} trials done") == 2
     assert out.count("dry-run results") == 2  # a summary table per study
-    assert f"{2 * PARTICIPANTS * TRIALS} trials of 2 studies run in" in out
+    assert f"dry run: {2 * PARTICIPANTS * TRIALS} trials run in" in out
     assert_same_study(alone.out, tmp_path / "b" / "dryrun-test-b")
     assert_same_study(study, tmp_path / "b" / STUDY)
 
