@@ -27,7 +27,7 @@ from analysis.catalogue import Metric
 from analysis.models import MODE, SUBJECT, ModelFit, fit_model
 from analysis.plan import AnalysisPlan
 from analysis.stats import holm
-from analysis.workers import Workers
+from analysis.workers import SERIAL, Workers
 
 DEFAULT_SIMULATIONS = 200
 
@@ -120,8 +120,7 @@ def simulate_error_rates(
     n: int = DEFAULT_SIMULATIONS,
     seed: int = 0,
     progress: bool = False,
-    jobs: int = 1,
-    workers: Workers | None = None,
+    workers: Workers = SERIAL,
 ) -> ErrorRates:
     """False-positive rate and power of one metric's primary tests (see module doc).
 
@@ -130,8 +129,8 @@ def simulate_error_rates(
 
     ``data`` is the metric's long table (``analysis.stats.analysis_values``) and ``fit``
     the model fitted to it. Every study is drawn first, in one sequence from the seeded
-    generator, and then analysed in ``jobs`` processes (or in ``workers``, a pool the
-    caller keeps for more than this check), so the rates do not depend on ``jobs``.
+    generator, and then analysed in ``workers`` (a pool the caller keeps, `atvs
+    analyze`'s for the whole report), so the rates do not depend on its size.
     """
     rng = np.random.default_rng([seed, *metric.name.encode()])
     gaussian = metric.kind in ("continuous", "time") and "Intercept" in fit.baseline
@@ -148,11 +147,7 @@ def simulate_error_rates(
             studies.append(data.assign(y=gaussian_draw(data, fit, effects, rng)))
     analyse = partial(primary_pvalues, metric.kind, modes=modes, pairs=pairs, alpha=plan.alpha)
     label = f"error rates {metric.name}" if progress else None
-    if workers is None:
-        with Workers(jobs) as own:
-            pvalues = _map(analyse, studies, own, label)
-    else:
-        pvalues = _map(analyse, studies, workers, label)
+    pvalues = _map(analyse, studies, workers, label)
     nulls = pvalues[:: 2 if gaussian else 1]
     alts = pvalues[1::2] if gaussian else []
     null_hits = [p < plan.alpha for p in nulls]

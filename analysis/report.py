@@ -107,18 +107,11 @@ def analyse(
     protocol: Path | None = None,
     error_rate_sims: int = 0,
     progress: bool = False,
-    jobs: int = 1,
-    workers: Workers | None = None,
+    workers: Workers = SERIAL,
 ) -> list[StudyResults]:
     """Statistics and figures per study found in ``data`` (the keyword options are those
-    of ``atvs analyze``; ``workers``, when given, is the pool the comparisons, the
-    simulated studies and the figures run in, else ``jobs`` processes are started)."""
-    if workers is None:
-        with Workers(jobs) as own:
-            return analyse(
-                data, tt, out_dir, seed=seed, protocol=protocol,
-                error_rate_sims=error_rate_sims, progress=progress, workers=own,
-            )  # fmt: skip
+    of ``atvs analyze``; ``workers`` is the pool the comparisons, the simulated studies
+    and the figures run in)."""
     results = []
     for study, table in tt.table.groupby("study", sort=True):
         study = str(study)

@@ -16,6 +16,7 @@ from analysis.errorrates import simulate_error_rates
 from analysis.models import fit_model
 from analysis.plan import AnalysisPlan
 from analysis.stats import holm
+from analysis.workers import Workers
 from tests.analysis.designs import MODES, design, draw
 
 PLAN = AnalysisPlan()  # manual as reference, the five vs-reference contrasts, α = 0.05
@@ -116,5 +117,8 @@ def test_error_rates_do_not_depend_on_the_number_of_processes(name: str):
         data = _binary(data, None)
     fit = fit_model(metric.kind, data, MODES, PAIRS, ALPHA)
     one = simulate_error_rates(data, metric, MODES, PAIRS, PLAN, fit, n=12, seed=3)
-    two = simulate_error_rates(data, metric, MODES, PAIRS, PLAN, fit, n=12, seed=3, jobs=2)
+    with Workers(2) as workers:
+        two = simulate_error_rates(
+            data, metric, MODES, PAIRS, PLAN, fit, n=12, seed=3, workers=workers
+        )
     assert two == one
