@@ -517,7 +517,7 @@ class Planner:
         pts = np.ascontiguousarray(pts, dtype=float)
         # numpy's parts, as they were: the directions (SVML's arctan2 on this host, not
         # the C library's) and the two products of each move's distance from the axis
-        # (`_xy_distance`'s `@`, OpenBLAS's fused multiply-add)
+        # (`_xy_gap`'s, by `@`: OpenBLAS's fused multiply-add)
         th = _directions(pts, centre, col.heading)
         d = pts[1:, :2] - pts[:-1, :2]
         c = centre - pts[:-1, :2]
@@ -535,13 +535,6 @@ class Planner:
         pts = np.ascontiguousarray(pts, dtype=float)
         th = _directions(pts, centre, col.heading)
         return _slew_along(pts, th, float(slew), centre, col.lower, col.upper)
-
-    def _slew_toward(self, p: np.ndarray, q: float) -> float:
-        """The slew angle pointing at ``p`` nearest ``q`` within the slew range."""
-        col = self.scene.slew
-        assert col is not None
-        theta = _angle(p[:2] - np.array(col.center)) - col.heading
-        return _slew_target(theta, q, col.lower, col.upper)
 
     def _make(self, pts: np.ndarray, kind: str, ok: bool) -> Plan:
         pts = _simplify(pts)
@@ -980,10 +973,6 @@ def _hull(u, z):
 _ARC_STEP = np.radians(5.0)  # way points along a slew arc: kinks small enough to track smoothly
 
 
-def _angle(v: np.ndarray) -> float:
-    return float(np.arctan2(v[1], v[0]))
-
-
 @jitable
 def _wrap(a: float) -> float:
     """``a`` in (−π, π] (Python's float modulo, which a kernel's copies)."""
@@ -1007,18 +996,11 @@ def _slew_target(theta: float, q: float, lower: float, upper: float) -> float:
     return best
 
 
-def _xy_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    """Horizontal distance from point ``c`` to the segment a→b."""
-    d = b[:2] - a[:2]
-    dd = float(d @ d)
-    t = 0.0 if dd == 0 else min(max(float((c - a[:2]) @ d) / dd, 0.0), 1.0)
-    return float(np.hypot(*(a[:2] + t * d - c)))
-
-
 @jitable
 def _xy_gap(c, a, b, dd, cd):
-    """`_xy_distance` from ``c`` to a→b given its two products ``dd`` = d·d and
-    ``cd`` = (c − a)·d (d = b − a, horizontal), which stay numpy's (`@`)."""
+    """The horizontal distance from point ``c`` to the segment a→b, given its two
+    products ``dd`` = d·d and ``cd`` = (c − a)·d (d = b − a, horizontal), which stay
+    numpy's (`@`)."""
     dx, dy = b[0] - a[0], b[1] - a[1]
     t = 0.0 if dd == 0 else _min2(_max2(cd / dd, 0.0), 1.0)
     return math.hypot(a[0] + t * dx - c[0], a[1] + t * dy - c[1])
@@ -1026,8 +1008,7 @@ def _xy_gap(c, a, b, dd, cd):
 
 def _directions(pts: np.ndarray, centre: np.ndarray, heading: float) -> np.ndarray:
     """The direction of each point from the column's axis against its heading (rad):
-    numpy's arctan2, which a kernel cannot copy (SVML's on an AVX-512 host), as
-    `_angle` takes it of one point."""
+    numpy's arctan2, which a kernel cannot copy (SVML's on an AVX-512 host)."""
     return np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]) - heading
 
 
@@ -1092,7 +1073,7 @@ def _swung(pts, th, dots, q, centre, heading, radius, lower, upper, lo, hi):
     least the column's) and height blended from end to end, unless the arc hits a
     box; vertical moves (under 0.1 m across) and moves from the axis left straight.
     ``th``: `_directions`; ``dots``: per move, the products d·d and (centre − a)·d of
-    `_xy_distance` (`_xy_gap`), which passes ``near`` the axis within ``radius``. The sums
+    the distance from the axis (`_xy_gap`), which passes ``near`` it within ``radius``. The sums
     as numpy's arc took them, cos and sin the C library's as numpy's are."""
     k = pts.shape[0]
     if k == 0:

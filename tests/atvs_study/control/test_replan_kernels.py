@@ -19,16 +19,26 @@ from atvs_study.control.planner import (
     _ARC_STEP,
     _EPS,
     Planner,
-    _angle,
     _hits,
     _inside,
     _route_lengths,
-    _xy_distance,
 )
 from atvs_study.control.timing import MotionLimits, _numpy_caps
 from sims.base import Box, Scene, SlewColumn
 
 # -- the replaced code, as it was ---------------------------------------------------------
+
+
+def _angle(v):
+    return float(np.arctan2(v[1], v[0]))
+
+
+def _xy_distance(c, a, b):
+    """Horizontal distance from point ``c`` to the segment a→b."""
+    d = b[:2] - a[:2]
+    dd = float(d @ d)
+    t = 0.0 if dd == 0 else min(max(float((c - a[:2]) @ d) / dd, 0.0), 1.0)
+    return float(np.hypot(*(a[:2] + t * d - c)))
 
 
 def _old_wrap(a):
