@@ -40,9 +40,8 @@ def arc_lengths(path: np.ndarray) -> np.ndarray:
     lengths do not change until it is re-planned, `atvs_study.control.planner.Plan.cum`);
     without it they compute it themselves. Either way the result is the same.
     """
-    if isinstance(path, np.ndarray) and path.ndim == 2 and path.shape[1] == 3:
-        if path.dtype == np.float64:
-            return _arc_lengths(path)
+    if isinstance(path, np.ndarray) and path.dtype == np.float64 and path.shape[1:] == (3,):
+        return _arc_lengths(path)
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     return np.concatenate(([0.0], np.cumsum(seg)))
 
